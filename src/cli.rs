@@ -1,0 +1,121 @@
+//! Command-line interface (clap derive): one doc comment per flag; `--help` shows them.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+use gpucur::env::{EnvConfig, EnvKind};
+use gpucur::gpu::BackendChoice;
+
+/// gpucur: curiosity-driven RL (ICM) with envs in WGSL compute shaders and a bit-exact CPU twin.
+#[derive(Debug, Parser)]
+#[command(name = "gpucur", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Measure envs, the learner, or the whole training loop.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+    /// Render agent-view frames and a top-down map of one episode into a PNG.
+    Render(RenderArgs),
+}
+
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Agent steps per second of an env under random actions.
+    Env(BenchEnvArgs),
+}
+
+/// Which env and how it is set up (shared by bench, render, train and eval).
+#[derive(Debug, Clone, Args)]
+pub struct EnvArgs {
+    /// Which game.
+    #[arg(long, value_enum, default_value_t = EnvKind::Maze)]
+    pub env: EnvKind,
+    /// Maze task: dense, sparse, very-sparse, or a task the map file defines.
+    #[arg(long, default_value = "sparse")]
+    pub task: String,
+    /// Maze map: a built-in name (mywayhome, pretrain) or a map file (format in README).
+    #[arg(long, default_value = "mywayhome")]
+    pub map: String,
+    /// Platformer level: 1, 2, 3, or a level file (format in README).
+    #[arg(long, default_value = "1")]
+    pub level: String,
+    /// Extrinsic reward always 0 and episodes run to the time limit.
+    #[arg(long)]
+    pub no_reward: bool,
+    /// Maze: replace a fixed 40% region of every frame with fresh white noise.
+    #[arg(long)]
+    pub noise: bool,
+    /// Engine tics per agent step (default: 4 maze, 6 platformer; any value >= 1).
+    #[arg(long)]
+    pub action_repeat: Option<u32>,
+    /// Reward added every tic (ViZDoom uses -0.0001; default 0 as in the reference code).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub living_penalty: f32,
+    /// Episode time limit in tics (default: 2100 maze, the level timer for the platformer).
+    #[arg(long)]
+    pub timeout_tics: Option<u32>,
+    /// Platformer reward: none (curiosity only) or distance (Δx per step).
+    #[arg(long, default_value = "none")]
+    pub reward: String,
+}
+
+impl EnvArgs {
+    pub fn to_config(&self) -> EnvConfig {
+        EnvConfig {
+            kind: self.env,
+            task: self.task.clone(),
+            map: self.map.clone(),
+            level: self.level.clone(),
+            no_reward: self.no_reward,
+            noise: self.noise,
+            action_repeat: self.action_repeat,
+            living_penalty: self.living_penalty,
+            timeout_tics: self.timeout_tics,
+            reward: self.reward.clone(),
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct BenchEnvArgs {
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// cpu (Rust twin), wgpu (any adapter, lavapipe included), or auto.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+    /// Comma-separated env counts, e.g. 1,64,1024 or 4k,64k,256k.
+    #[arg(long, default_value = "1,64,1024")]
+    pub envs: String,
+    /// Agent steps per env in each row.
+    #[arg(long, default_value_t = 200)]
+    pub steps: usize,
+    /// Untimed steps before each row.
+    #[arg(long, default_value_t = 10)]
+    pub warmup: usize,
+    /// One JSON object per row instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Agent steps to run (random actions unless --actions is given).
+    #[arg(long, default_value_t = 200)]
+    pub steps: usize,
+    /// Seed of the episode.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u32,
+    /// cpu or wgpu (the picture is the same bit for bit).
+    #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]
+    pub backend: BackendChoice,
+    /// Output PNG.
+    #[arg(long, default_value = "frames.png")]
+    pub out: PathBuf,
+}

@@ -1,0 +1,28 @@
+//! # gpucur
+//!
+//! Curiosity-driven reinforcement learning (the Intrinsic Curiosity Module of Pathak et al.,
+//! 2017) with thousands of game instances stepping inside WGSL compute shaders, and a CPU path
+//! (the Rust twin of every shader plus burn's Flex backend) that gives the same bits.
+//!
+//! The data's path:
+//!
+//! ```text
+//! env state buffers → step + render shaders (shaders/) → observation buffer
+//!   → policy forward (model/) → sampled actions → env step … rollout [T, N]
+//!   → ICM + A2C losses (algo/) → optimizer
+//! ```
+//!
+//! - [`gpu`]: the one wgpu device/queue, shared with burn.
+//! - [`env`]: the batched env trait and the envs (`maze`, `platformer`), each a WGSL shader
+//!   with a line-for-line CPU twin.
+//! - [`bench`]: the measurements behind `gpucur bench`.
+
+pub mod bench;
+pub mod env;
+pub mod error;
+pub mod gpu;
+
+pub use error::{Error, Result};
+
+/// The crate version, recorded in every run's `config.json`.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -1,0 +1,6 @@
+//! The integration test suite, one binary (linking burn + wgpu once keeps CI's build short).
+//! WGSL tests run on whatever adapter wgpu finds — lavapipe in CI — and fail, never skip,
+//! when there is none.
+
+mod common;
+mod layout;
