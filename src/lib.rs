@@ -21,6 +21,7 @@ pub mod bench;
 pub mod env;
 pub mod error;
 pub mod gpu;
+pub mod interop;
 
 pub use error::{Error, Result};
 

@@ -3,5 +3,6 @@
 //! when there is none.
 
 mod common;
+mod interop;
 mod layout;
 mod rng;
