@@ -22,6 +22,7 @@ pub mod env;
 pub mod error;
 pub mod gpu;
 pub mod interop;
+pub mod train;
 
 pub use error::{Error, Result};
 
