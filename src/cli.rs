@@ -21,12 +21,18 @@ pub enum Command {
     Bench(BenchCommand),
     /// Render agent-view frames and a top-down map of one episode into a PNG.
     Render(RenderArgs),
+    /// Train a policy (A2C + curiosity) and write a run directory.
+    Train(Box<TrainArgs>),
+    /// Run a trained policy (or a random one) for a number of episodes, without learning.
+    Eval(EvalArgs),
 }
 
 #[derive(Debug, Subcommand)]
 pub enum BenchCommand {
     /// Agent steps per second of an env under random actions.
     Env(BenchEnvArgs),
+    /// End-to-end training steps per second, split into env / inference / update.
+    Train(BenchTrainArgs),
 }
 
 /// Which env and how it is set up (shared by bench, render, train and eval).
@@ -118,4 +124,180 @@ pub struct RenderArgs {
     /// Output PNG.
     #[arg(long, default_value = "frames.png")]
     pub out: PathBuf,
+}
+
+/// Learner hyper-parameters; each overrides the preset's value when given.
+#[derive(Debug, Clone, Args)]
+pub struct LearnerArgs {
+    /// Settings to start from: reference (the reference code) or paper (the paper's text).
+    #[arg(long, value_enum, default_value_t = gpucur::algo::Preset::Reference)]
+    pub preset: gpucur::algo::Preset,
+    /// Intrinsic reward: icm, pixels, none, noise-uniform, noise-gaussian, noise-laplace.
+    #[arg(long, value_enum, default_value_t = gpucur::algo::Curiosity::Icm)]
+    pub curiosity: gpucur::algo::Curiosity,
+    /// Policy network: lstm (the paper's) or ff (encoder → Linear 256 ELU).
+    #[arg(long, value_enum, default_value_t = gpucur::model::policy::PolicyKind::Lstm)]
+    pub policy: gpucur::model::policy::PolicyKind,
+    /// Adam learning rate [preset: 1e-4 reference, 1e-3 paper].
+    #[arg(long)]
+    pub lr: Option<f64>,
+    /// Adam β1 [0.9].
+    #[arg(long)]
+    pub adam_beta1: Option<f64>,
+    /// Adam β2 [0.999].
+    #[arg(long)]
+    pub adam_beta2: Option<f64>,
+    /// Adam ε [1e-8].
+    #[arg(long)]
+    pub adam_eps: Option<f64>,
+    /// Discount γ [0.99].
+    #[arg(long)]
+    pub gamma: Option<f32>,
+    /// GAE λ [1.0].
+    #[arg(long)]
+    pub gae_lambda: Option<f32>,
+    /// Entropy bonus coefficient [0.01 maze, 0.0005 platformer].
+    #[arg(long)]
+    pub entropy_coef: Option<f32>,
+    /// Value-loss weight [0.5].
+    #[arg(long)]
+    pub value_coef: Option<f32>,
+    /// Weight λ of the policy term [1.0 reference, 0.1 paper].
+    #[arg(long)]
+    pub policy_weight: Option<f32>,
+    /// Weight s of the ICM loss [10 reference, 1 paper].
+    #[arg(long)]
+    pub icm_scale: Option<f32>,
+    /// β, forward-loss share of the ICM loss [0.2].
+    #[arg(long)]
+    pub beta: Option<f32>,
+    /// η, intrinsic reward scale [0.01 maze, 0.2 platformer].
+    #[arg(long)]
+    pub eta: Option<f32>,
+    /// Overall loss multiplier [20, the reference code's batch factor].
+    #[arg(long)]
+    pub loss_scale: Option<f32>,
+    /// Global gradient-norm clip per module; 0 turns it off [40].
+    #[arg(long)]
+    pub grad_clip: Option<f32>,
+    /// Clip r_e + r_i to [-c, c]: a number, or "off" [1].
+    #[arg(long)]
+    pub reward_clip: Option<String>,
+    /// Whether L_F also trains the ICM encoder: true or false [true].
+    #[arg(long)]
+    pub forward_trains_encoder: Option<bool>,
+    /// Location of the noise rewards [0].
+    #[arg(long, allow_negative_numbers = true)]
+    pub noise_loc: Option<f32>,
+    /// Scale of the noise rewards [0.01].
+    #[arg(long)]
+    pub noise_scale: Option<f32>,
+    /// Frames per convolution call; 0: all at once (bounds memory) [0].
+    #[arg(long)]
+    pub encoder_chunk: Option<usize>,
+    /// Envs per forward/backward pass of an update; 0: all at once (bounds memory) [0].
+    #[arg(long)]
+    pub update_env_chunk: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    pub env: EnvArgs,
+    #[command(flatten)]
+    pub learner: LearnerArgs,
+    /// Envs stepped in lock-step [4096 on a GPU, 32 on the CPU path].
+    #[arg(long)]
+    pub envs: Option<usize>,
+    /// Agent steps in all, summed over envs: 20M, 1.5M, 500k, 4096 [20M].
+    #[arg(long, default_value = "20M")]
+    pub steps: String,
+    /// Steps per env between updates, T [20].
+    #[arg(long, default_value_t = 20)]
+    pub rollout: usize,
+    /// Seed of spawns, weights and action sampling [0].
+    #[arg(long, default_value_t = 0)]
+    pub seed: u32,
+    /// auto (a hardware GPU, else the CPU path), wgpu (any adapter, lavapipe included), cpu.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+    /// Run directory [runs/{env}__{task}__{curiosity}__{seed}__{time}].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Parent of default run directories [runs].
+    #[arg(long, default_value = "runs")]
+    pub runs_dir: PathBuf,
+    /// Continue the run in this directory from its latest checkpoint (only --steps,
+    /// --backend and --checkpoint-* may be given with it).
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Start from another run's weights: a checkpoint file or a run directory (its latest).
+    #[arg(long)]
+    pub init: Option<PathBuf>,
+    /// Which parts --init loads: policy, icm, or both (comma-separated) [policy,icm].
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [gpucur::learner::Part::Policy, gpucur::learner::Part::Icm])]
+    pub init_parts: Vec<gpucur::learner::Part>,
+    /// Checkpoint every this many updates; 0 turns it off [500].
+    #[arg(long, default_value_t = 500)]
+    pub checkpoint_every: u64,
+    /// Also checkpoint when this many minutes passed since the last; 0 turns it off [10].
+    #[arg(long, default_value_t = 10.0)]
+    pub checkpoint_minutes: f64,
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// A checkpoint file or a run directory (its latest checkpoint).
+    #[arg(long, required_unless_present = "random")]
+    pub checkpoint: Option<PathBuf>,
+    /// Evaluate a uniformly random policy instead of a checkpoint.
+    #[arg(long, conflicts_with = "checkpoint")]
+    pub random: bool,
+    /// Env settings; each given flag overrides the checkpoint run's own.
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Episodes to count.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: usize,
+    /// Envs run in parallel (each contributes an equal share of the episodes) [min(episodes, 32)].
+    #[arg(long)]
+    pub envs: Option<usize>,
+    /// Take the most probable action instead of sampling.
+    #[arg(long)]
+    pub greedy: bool,
+    /// Action repeat during evaluation (the paper tests without repeat: 1) [the run's].
+    #[arg(long)]
+    pub repeat: Option<u32>,
+    /// Seed of the evaluation episodes.
+    #[arg(long, default_value_t = 1_000_003)]
+    pub seed: u32,
+    /// auto, wgpu or cpu.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+    /// One JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchTrainArgs {
+    #[command(flatten)]
+    pub env: EnvArgs,
+    #[command(flatten)]
+    pub learner: LearnerArgs,
+    /// Comma-separated env counts.
+    #[arg(long, default_value = "64,1024,4096")]
+    pub envs: String,
+    /// Steps per env between updates, T.
+    #[arg(long, default_value_t = 20)]
+    pub rollout: usize,
+    /// Timed updates per row (after one untimed).
+    #[arg(long, default_value_t = 3)]
+    pub updates: u64,
+    /// auto (hardware GPU else CPU), wgpu, or cpu.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+    /// One JSON object per row instead of a table.
+    #[arg(long)]
+    pub json: bool,
 }

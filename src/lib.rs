@@ -20,6 +20,7 @@
 pub mod bench;
 pub mod env;
 pub mod error;
+pub mod eval;
 pub mod gpu;
 pub mod interop;
 pub mod train;

@@ -3,24 +3,321 @@
 
 mod cli;
 
-use anyhow::{Context, Result};
-use clap::Parser;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::{Context, Result, bail};
+use clap::parser::ValueSource;
+use clap::{ArgMatches, CommandFactory, FromArgMatches};
 use cli::{BenchCommand, Cli, Command};
+use gpucur::env::EnvKind;
 use gpucur::gpu::Backend;
+use gpucur::train::run_dir::{self, Container, RunDir};
+use gpucur::train::{Outcome, TrainConfig, Trainer};
 
 fn main() {
-    let cli = Cli::parse();
-    if let Err(e) = run(cli) {
+    let matches = Cli::command().get_matches();
+    let cli = match Cli::from_arg_matches(&matches) {
+        Ok(c) => c,
+        Err(e) => e.exit(),
+    };
+    if let Err(e) = run(cli, &matches) {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
 }
 
-fn run(cli: Cli) -> Result<()> {
+fn run(cli: Cli, m: &ArgMatches) -> Result<()> {
+    let sub = |name: &str| m.subcommand_matches(name).cloned().unwrap_or_default();
     match cli.command {
         Command::Bench(BenchCommand::Env(a)) => bench_env(a),
+        Command::Bench(BenchCommand::Train(a)) => bench_train(a),
         Command::Render(a) => render(a),
+        Command::Train(a) => train(*a, &sub("train")),
+        Command::Eval(a) => eval(a, &sub("eval")),
     }
+}
+
+/// Flags the user typed (not defaults).
+fn given(m: &ArgMatches, ids: &[&str]) -> Vec<String> {
+    ids.iter()
+        .filter(|id| matches!(m.try_get_raw(id), Ok(Some(_))) && m.value_source(id) == Some(ValueSource::CommandLine))
+        .map(|id| format!("--{}", id.replace('_', "-")))
+        .collect()
+}
+
+const ENV_IDS: &[&str] = &[
+    "env", "task", "map", "level", "no_reward", "noise", "action_repeat", "living_penalty", "timeout_tics", "reward",
+];
+
+fn learner_config(a: &cli::LearnerArgs, env: EnvKind) -> Result<gpucur::algo::LearnerConfig> {
+    let mut c = gpucur::algo::LearnerConfig::preset_with(a.preset, env, a.curiosity);
+    c.policy = a.policy;
+    macro_rules! set {
+        ($($f:ident),*) => { $( if let Some(v) = a.$f { c.$f = v; } )* };
+    }
+    set!(lr, adam_beta1, adam_beta2, adam_eps, gamma, gae_lambda, entropy_coef, value_coef, policy_weight,
+         icm_scale, beta, eta, loss_scale, grad_clip, forward_trains_encoder, noise_loc, noise_scale,
+         encoder_chunk, update_env_chunk);
+    if let Some(rc) = &a.reward_clip {
+        c.reward_clip = match rc.as_str() {
+            "off" | "none" => None,
+            v => Some(v.parse::<f32>().ok().filter(|x| *x > 0.0 && x.is_finite()).with_context(|| {
+                format!("--reward-clip {v:?}: expected a positive number or \"off\"")
+            })?),
+        };
+    }
+    c.validate()?;
+    Ok(c)
+}
+
+fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || {
+            if stop.swap(true, Ordering::SeqCst) {
+                eprintln!("second Ctrl-C: exiting without a final checkpoint");
+                std::process::exit(130);
+            }
+            eprintln!("\nstopping after this update (a checkpoint will be written; Ctrl-C again to abort)");
+        })
+        .context("installing the Ctrl-C handler")?;
+    }
+    let steps = gpucur::bench::parse_count(&a.steps).context("--steps")?;
+    let (mut t, mut dir) = if let Some(resume) = &a.resume {
+        let mut ids: Vec<&str> = ENV_IDS.to_vec();
+        ids.extend([
+            "preset", "curiosity", "policy", "lr", "adam_beta1", "adam_beta2", "adam_eps", "gamma", "gae_lambda",
+            "entropy_coef", "value_coef", "policy_weight", "icm_scale", "beta", "eta", "loss_scale", "grad_clip",
+            "reward_clip", "forward_trains_encoder", "noise_loc", "noise_scale", "encoder_chunk",
+            "update_env_chunk", "envs", "rollout", "seed", "out", "init", "init_parts",
+        ]);
+        let bad = given(m, &ids);
+        if !bad.is_empty() {
+            bail!(
+                "--resume continues a run with its own settings; {} cannot be changed (only --steps, --backend, --checkpoint-every and --checkpoint-minutes can)",
+                bad.join(", ")
+            );
+        }
+        let backend = Backend::resolve(a.backend, false)?;
+        let (mut t, dir) = gpucur::train::resume(resume, backend)
+            .with_context(|| format!("resuming {}", resume.display()))?;
+        if !given(m, &["steps"]).is_empty() {
+            t.cfg.total_steps = steps;
+        }
+        if !given(m, &["checkpoint_every"]).is_empty() {
+            t.cfg.checkpoint_every = a.checkpoint_every;
+        }
+        if !given(m, &["checkpoint_minutes"]).is_empty() {
+            t.cfg.checkpoint_minutes = a.checkpoint_minutes;
+        }
+        eprintln!(
+            "resuming {} at update {} (step {}) on {}",
+            resume.display(),
+            t.progress.update,
+            t.progress.global_step,
+            t.backend.describe()
+        );
+        (t, dir)
+    } else {
+        let env = a.env.to_config();
+        let learner = learner_config(&a.learner, env.kind)?;
+        let backend = Backend::resolve(a.backend, false)?;
+        let num_envs = a.envs.unwrap_or(if matches!(backend, Backend::Wgpu(_)) { 4096 } else { 32 });
+        let cfg = TrainConfig {
+            env,
+            num_envs,
+            total_steps: steps,
+            rollout: a.rollout,
+            seed: a.seed,
+            backend: a.backend,
+            preset: a.learner.preset,
+            learner,
+            checkpoint_every: a.checkpoint_every,
+            checkpoint_minutes: a.checkpoint_minutes,
+        };
+        let mut t = Trainer::new(cfg, backend)?;
+        if let Some(init) = &a.init {
+            let ckpt = run_dir::resolve_checkpoint(init)?;
+            t.init_from(&ckpt, &a.init_parts).with_context(|| format!("--init {}", ckpt.display()))?;
+        }
+        let out = a.out.clone().unwrap_or_else(|| {
+            a.runs_dir.join(run_dir::default_run_name(
+                &t.cfg.env.kind.to_string(),
+                &t.cfg.env.task_label(),
+                &t.cfg.curiosity_label(),
+                t.cfg.seed,
+            ))
+        });
+        let dir = RunDir::create(&out, &gpucur::train::config_json(&t))?;
+        eprintln!(
+            "training {} {} with {} on {} ({} envs, {} steps) → {}",
+            t.cfg.env.kind,
+            t.cfg.env.task_label(),
+            t.cfg.curiosity_label(),
+            t.backend.describe(),
+            t.cfg.num_envs,
+            t.cfg.total_steps,
+            out.display()
+        );
+        (t, dir)
+    };
+    let pb = indicatif::ProgressBar::new(t.cfg.total_updates() * t.cfg.steps_per_update());
+    pb.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} steps  {msg}  ETA {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    pb.set_position(t.progress.global_step);
+    let kind = t.cfg.env.kind;
+    let result = gpucur::train::run(&mut t, &mut dir, &stop, &mut |t, r| {
+        pb.set_position(r.progress.global_step);
+        let recent: Vec<_> = t.recent().iter().copied().collect();
+        let [ret, succ, _len, rooms, dist] = gpucur::train::episode_means(&recent, kind);
+        let fmt = |x: Option<f64>| x.map(|v| format!("{v:.2}")).unwrap_or_else(|| "-".into());
+        let extra = match kind {
+            EnvKind::Maze => format!("rooms {}", fmt(rooms)),
+            EnvKind::Platformer => format!("dist {}", fmt(dist)),
+        };
+        pb.set_message(format!(
+            "SPS {:.0}  success {}  return {}  {}  r_i {:.4}",
+            pb.per_sec(),
+            fmt(succ),
+            fmt(ret),
+            extra,
+            r.stats.intrinsic_reward
+        ));
+    });
+    pb.finish_and_clear();
+    let last = run_dir::list_checkpoints(&dir.path)?.pop();
+    match result {
+        Ok(Outcome::Finished) => {
+            eprintln!("finished {} steps; run directory {}", t.progress.global_step, dir.path.display());
+            Ok(())
+        }
+        Ok(Outcome::Stopped) => {
+            eprintln!(
+                "stopped at step {}; continue with: gpucur train --resume {}",
+                t.progress.global_step,
+                dir.path.display()
+            );
+            Ok(())
+        }
+        Err(e) => Err(anyhow::Error::new(e).context(match last {
+            Some(p) => format!("the last good checkpoint is {}", p.display()),
+            None => "no checkpoint was written".to_string(),
+        })),
+    }
+}
+
+fn eval(a: cli::EvalArgs, m: &ArgMatches) -> Result<()> {
+    let backend = Backend::resolve(a.backend, false)?;
+    let (policy, label, mut env) = if a.random {
+        (gpucur::eval::EvalPolicy::Random, "random".to_string(), a.env.to_config())
+    } else {
+        let path = a.checkpoint.as_ref().expect("clap requires --checkpoint without --random");
+        let ckpt = run_dir::resolve_checkpoint(path)?;
+        let c = Container::read(&ckpt)?;
+        let cfg = gpucur::train::trainer::load_config(&c, &ckpt)?;
+        let device = gpucur::train::trainer::burn_device(&backend)?;
+        let learner = gpucur::train::trainer::load_learner(&c, &ckpt, device)?;
+        let mut env = cfg.env.clone();
+        let flags = a.env.to_config();
+        for id in given(m, ENV_IDS) {
+            match id.as_str() {
+                "--env" => env.kind = flags.kind,
+                "--task" => env.task = flags.task.clone(),
+                "--map" => env.map = flags.map.clone(),
+                "--level" => env.level = flags.level.clone(),
+                "--no-reward" => env.no_reward = flags.no_reward,
+                "--noise" => env.noise = flags.noise,
+                "--action-repeat" => env.action_repeat = flags.action_repeat,
+                "--living-penalty" => env.living_penalty = flags.living_penalty,
+                "--timeout-tics" => env.timeout_tics = flags.timeout_tics,
+                "--reward" => env.reward = flags.reward.clone(),
+                _ => {}
+            }
+        }
+        (
+            gpucur::eval::EvalPolicy::Learner { learner: Box::new(learner), greedy: a.greedy },
+            format!("checkpoint {}", ckpt.display()),
+            env,
+        )
+    };
+    if let Some(r) = a.repeat {
+        env.action_repeat = Some(r);
+    }
+    let envs = a.envs.unwrap_or(a.episodes.min(32));
+    let r = gpucur::eval::evaluate(&policy, label, &env, &backend, a.episodes, envs, a.seed)?;
+    if a.json {
+        println!("{}", serde_json::to_string(&r)?);
+        return Ok(());
+    }
+    println!("policy           {}", r.policy);
+    println!("env / task       {} / {}", r.env, r.task);
+    println!("episodes         {}", r.episodes);
+    println!("success rate     {:.3} ± {:.3}", r.success_rate, r.success_stderr);
+    println!("return           {:.3} ± {:.3}", r.return_mean, r.return_stderr);
+    println!("length (steps)   {:.1}", r.length_mean);
+    if let Some(v) = r.rooms_visited_mean {
+        println!("rooms visited    {v:.2}");
+    }
+    if let (Some(m), Some(se), Some(b)) = (r.distance_mean, r.distance_stderr, r.distance_beyond_pct) {
+        println!("distance         {m:.1} ± {se:.1}");
+        println!("beyond 200/400/600   {:.1}% / {:.1}% / {:.1}%", b[0], b[1], b[2]);
+    }
+    Ok(())
+}
+
+fn bench_train(a: cli::BenchTrainArgs) -> Result<()> {
+    let env = a.env.to_config();
+    let learner = learner_config(&a.learner, env.kind)?;
+    let backend = Backend::resolve(a.backend, false)?;
+    let counts = gpucur::bench::parse_list(&a.envs).context("--envs")?;
+    if a.updates == 0 {
+        bail!("--updates must be at least 1");
+    }
+    if !a.json {
+        println!("bench train: {} {} on {}", env.kind, env.task_label(), backend.describe());
+        println!(
+            "{:>6} {:>4} {:>9} {:>14} {:>8} {:>10} {:>8}",
+            "envs", "T", "seconds", "agent_steps/s", "env %", "infer %", "update %"
+        );
+    }
+    for n in counts {
+        let cfg = TrainConfig {
+            env: env.clone(),
+            num_envs: n,
+            total_steps: u64::MAX / 2,
+            rollout: a.rollout,
+            seed: 0,
+            backend: a.backend,
+            preset: a.learner.preset,
+            learner: learner.clone(),
+            checkpoint_every: 0,
+            checkpoint_minutes: 0.0,
+        };
+        let row = gpucur::bench::train::bench_train(cfg, backend.clone(), a.updates)?;
+        if a.json {
+            println!("{}", serde_json::to_string(&row)?);
+        } else {
+            let tot = row.env_s + row.inference_s + row.update_s;
+            println!(
+                "{:>6} {:>4} {:>9.2} {:>14.0} {:>7.1}% {:>9.1}% {:>7.1}%",
+                row.envs,
+                row.rollout,
+                row.seconds,
+                row.agent_steps_per_s,
+                100.0 * row.env_s / tot,
+                100.0 * row.inference_s / tot,
+                100.0 * row.update_s / tot
+            );
+        }
+    }
+    Ok(())
 }
 
 fn bench_env(a: cli::BenchEnvArgs) -> Result<()> {

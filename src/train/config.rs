@@ -1,0 +1,70 @@
+//! The one typed configuration of a training run, saved with every run (`config.json`).
+
+use crate::algo::{LearnerConfig, Preset};
+use crate::env::EnvConfig;
+use crate::error::{Error, Result};
+use crate::gpu::BackendChoice;
+
+/// Everything that defines a training run. Defaults (in brackets) are those of
+/// `gpucur train` with no flags.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrainConfig {
+    /// The env [maze, task sparse, map mywayhome].
+    pub env: EnvConfig,
+    /// Envs stepped in lock-step [4096 on a GPU, 32 on the CPU path].
+    pub num_envs: usize,
+    /// Agent steps in all, summed over envs (the paper's "steps") [20M].
+    pub total_steps: u64,
+    /// Steps per env between updates, T (the reference code's 20) [20].
+    pub rollout: usize,
+    /// Seed of the envs' spawns, the weights and the action sampling [0].
+    pub seed: u32,
+    /// Backend asked for [auto: a hardware GPU, else the CPU path].
+    pub backend: BackendChoice,
+    /// Preset the learner settings started from [reference].
+    pub preset: Preset,
+    /// The learner's settings (after preset and overrides).
+    pub learner: LearnerConfig,
+    /// Write a checkpoint every this many updates; 0 turns it off [500].
+    pub checkpoint_every: u64,
+    /// Also write one when this many minutes passed since the last; 0 turns it off [10].
+    pub checkpoint_minutes: f64,
+}
+
+impl TrainConfig {
+    /// Check values and combinations; every error names the flag.
+    pub fn validate(&self) -> Result<()> {
+        if self.num_envs == 0 {
+            return Err(Error::config("--envs must be at least 1"));
+        }
+        if self.rollout == 0 {
+            return Err(Error::config("--rollout must be at least 1"));
+        }
+        if self.total_steps == 0 {
+            return Err(Error::config("--steps must be at least 1"));
+        }
+        if !(self.checkpoint_minutes >= 0.0) || !self.checkpoint_minutes.is_finite() {
+            return Err(Error::config(format!(
+                "--checkpoint-minutes must be a number >= 0, got {}",
+                self.checkpoint_minutes
+            )));
+        }
+        self.learner.validate()?;
+        Ok(())
+    }
+
+    /// Agent steps one update consumes (`num_envs * rollout`).
+    pub fn steps_per_update(&self) -> u64 {
+        (self.num_envs * self.rollout) as u64
+    }
+
+    /// Updates needed to reach `total_steps` (rounded up).
+    pub fn total_updates(&self) -> u64 {
+        self.total_steps.div_ceil(self.steps_per_update())
+    }
+
+    /// The curiosity name used in run names (`icm`, `none`, ...).
+    pub fn curiosity_label(&self) -> String {
+        self.learner.curiosity.to_string()
+    }
+}
