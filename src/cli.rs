@@ -27,6 +27,60 @@ pub enum Command {
 pub enum BenchCommand {
     /// Agent steps per second of an env under random actions.
     Env(BenchEnvArgs),
+    /// Transitions per second of the learner's update (A2C + curiosity) and env-steps per
+    /// second of its inference, on synthetic rollouts.
+    Learn(BenchLearnArgs),
+}
+
+/// What `bench learn` times.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LearnBenchKind {
+    /// Updates (`T × N` transitions each).
+    Update,
+    /// Inference steps (`N` env-steps each).
+    Act,
+    /// Both, update rows first.
+    Both,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchLearnArgs {
+    /// cpu (burn Flex), wgpu (any adapter, lavapipe included), or auto.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]
+    pub backend: BackendChoice,
+    /// Policy network: lstm or ff.
+    #[arg(long, value_enum, default_value_t = gpucur::model::policy::PolicyKind::Lstm)]
+    pub policy: gpucur::model::policy::PolicyKind,
+    /// Curiosity: icm, pixels, none, noise-uniform, noise-gaussian, noise-laplace.
+    #[arg(long, value_enum, default_value_t = gpucur::algo::Curiosity::Icm)]
+    pub curiosity: gpucur::algo::Curiosity,
+    /// Hyper-parameter preset: reference or paper (timing does not depend on it).
+    #[arg(long, value_enum, default_value_t = gpucur::algo::Preset::Reference)]
+    pub preset: gpucur::algo::Preset,
+    /// Comma-separated env counts N, e.g. 16,64,256.
+    #[arg(long, default_value = "16,64,256")]
+    pub envs: String,
+    /// Rollout length T of an update.
+    #[arg(long, default_value_t = 20)]
+    pub rollout: usize,
+    /// Number of actions (4: the maze; 14: the platformer).
+    #[arg(long, default_value_t = 4)]
+    pub actions: usize,
+    /// Timed updates per row (after one untimed).
+    #[arg(long, default_value_t = 5)]
+    pub iters: usize,
+    /// Timed inference steps per act row (after one untimed).
+    #[arg(long, default_value_t = 50)]
+    pub act_iters: usize,
+    /// update, act, or both.
+    #[arg(long, value_enum, default_value_t = LearnBenchKind::Both)]
+    pub kind: LearnBenchKind,
+    /// Envs per forward/backward pass of an update (0: all); bounds memory.
+    #[arg(long, default_value_t = 0)]
+    pub update_env_chunk: usize,
+    /// One JSON object per row instead of a table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Which env and how it is set up (shared by bench, render, train and eval).

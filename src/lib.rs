@@ -15,12 +15,19 @@
 //! - [`gpu`]: the one wgpu device/queue, shared with burn.
 //! - [`env`]: the batched env trait and the envs (`maze`, `platformer`), each a WGSL shader
 //!   with a line-for-line CPU twin.
+//! - [`model`]: the networks (encoder, actor-critic, ICM, ICM-pixels) in burn.
+//! - [`algo`]: returns, losses, presets, noise rewards, Adam with global-norm clipping.
+//! - [`learner`]: the [`learner::Learner`] the training loop drives (`act`, `update`,
+//!   checkpoints).
 //! - [`bench`]: the measurements behind `gpucur bench`.
 
+pub mod algo;
 pub mod bench;
 pub mod env;
 pub mod error;
 pub mod gpu;
+pub mod learner;
+pub mod model;
 
 pub use error::{Error, Result};
 

@@ -4,4 +4,5 @@
 
 mod common;
 mod layout;
+mod learner;
 mod rng;

@@ -1,0 +1,358 @@
+//! [`LearnerConfig`]: every hyper-parameter of the learner, with the two presets of the issue
+//! (`reference`: the reference code, noreward-rl; `paper`: the paper's text) for each env.
+//!
+//! [`LearnerConfig::default`] is `LearnerConfig::preset(Preset::Reference, EnvKind::Maze)`.
+
+use crate::env::EnvKind;
+use crate::error::{Error, Result};
+use crate::model::ModelConfig;
+use crate::model::policy::PolicyKind;
+
+/// Where the intrinsic reward comes from.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Curiosity {
+    /// The ICM: `r_i = η · ½ Σ_features (φ̂_t+1 − φ_t+1)²`.
+    Icm,
+    /// ICM-pixels: `r_i = η · ½ mean_pixels (ŝ_t+1 − s_t+1)²`; no inverse model.
+    Pixels,
+    /// No intrinsic reward (plain A2C).
+    None,
+    /// `r_i ~ U[loc − scale, loc + scale]`, fresh per transition.
+    NoiseUniform,
+    /// `r_i ~ N(loc, scale²)`.
+    NoiseGaussian,
+    /// `r_i ~ Laplace(loc, scale)`.
+    NoiseLaplace,
+}
+
+impl Curiosity {
+    /// True for the variants with a trained curiosity network (ICM, ICM-pixels).
+    pub fn has_model(self) -> bool {
+        matches!(self, Curiosity::Icm | Curiosity::Pixels)
+    }
+
+    /// True for the random-noise baselines.
+    pub fn is_noise(self) -> bool {
+        matches!(
+            self,
+            Curiosity::NoiseUniform | Curiosity::NoiseGaussian | Curiosity::NoiseLaplace
+        )
+    }
+}
+
+impl std::fmt::Display for Curiosity {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Curiosity::Icm => "icm",
+            Curiosity::Pixels => "pixels",
+            Curiosity::None => "none",
+            Curiosity::NoiseUniform => "noise-uniform",
+            Curiosity::NoiseGaussian => "noise-gaussian",
+            Curiosity::NoiseLaplace => "noise-laplace",
+        })
+    }
+}
+
+/// A named set of defaults.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Preset {
+    /// The reference code (noreward-rl): lr 1e-4, ICM loss ×10, policy loss unscaled.
+    Reference,
+    /// The paper's text: lr 1e-3, policy term weighted by λ = 0.1, ICM loss unscaled.
+    Paper,
+}
+
+impl std::fmt::Display for Preset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Preset::Reference => "reference",
+            Preset::Paper => "paper",
+        })
+    }
+}
+
+/// Every setting of the learner. Defaults (in brackets) are the `reference` preset for the maze.
+///
+/// The loss the optimiser minimises, per update over a rollout of `T × N` transitions (means
+/// over the `T × N` transitions; ICM means over the transitions that stay inside an episode):
+///
+/// ```text
+/// total = loss_scale · ( policy_weight · (L_pi + value_coef · L_v − entropy_coef · H)
+///                      + icm_scale · ((1 − β) · L_I + β · L_F) )
+/// L_pi = −mean(log π(a_t) · A_t)     L_v = ½ mean (R_t − V_t)²     H = mean entropy
+/// L_I  = mean cross-entropy of the inverse model     L_F = ½ mean Σ_features (φ̂ − φ)²
+/// ```
+///
+/// (ICM-pixels: `icm_scale · L_F` with `L_F` the per-pixel mean; no curiosity network: no ICM
+/// term.) The reference code's `loss × 20` ("batch size 20") is `loss_scale`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LearnerConfig {
+    /// Policy network: `lstm` or `ff` [lstm].
+    pub policy: PolicyKind,
+    /// Intrinsic reward source [icm].
+    pub curiosity: Curiosity,
+    /// Location of the noise rewards (mean / centre) [0].
+    pub noise_loc: f32,
+    /// Scale of the noise rewards (uniform half-width, Gaussian std, Laplace scale) [0.01].
+    pub noise_scale: f32,
+    /// Adam learning rate [1e-4; paper 1e-3].
+    pub lr: f64,
+    /// Adam β1 [0.9].
+    pub adam_beta1: f64,
+    /// Adam β2 [0.999].
+    pub adam_beta2: f64,
+    /// Adam ε, added to `sqrt(v)` as in TensorFlow's Adam [1e-8].
+    pub adam_eps: f64,
+    /// Discount γ [0.99].
+    pub gamma: f32,
+    /// GAE λ [1.0].
+    pub gae_lambda: f32,
+    /// Entropy bonus coefficient [0.01 maze, 0.0005 platformer].
+    pub entropy_coef: f32,
+    /// Weight of the value loss `½ (R − V)²` [0.5, as the reference code's `0.5 · vf_loss`].
+    pub value_coef: f32,
+    /// Weight λ of the whole policy term [1.0; paper 0.1].
+    pub policy_weight: f32,
+    /// Weight s of the ICM term [10; paper 1]. ICM-pixels presets use 40 (the reference
+    /// code's "30-50" for its state predictor).
+    pub icm_scale: f32,
+    /// β: forward-loss share of the ICM loss, `(1 − β) L_I + β L_F` [0.2].
+    pub beta: f32,
+    /// η: intrinsic reward = η · L_F of the transition [0.01 maze, 0.2 platformer; ICM-pixels
+    /// 0.5].
+    pub eta: f32,
+    /// Overall loss multiplier (the reference code's ×20) [20].
+    pub loss_scale: f32,
+    /// Global gradient-norm clip, separately for the policy and the ICM; 0 turns it off [40].
+    pub grad_clip: f32,
+    /// Clip `r_e + r_i` to `[−c, c]`; `null` turns it off [1.0].
+    pub reward_clip: Option<f32>,
+    /// L_F trains the ICM encoder too (the reference code: yes) [true].
+    pub forward_trains_encoder: bool,
+    /// Bootstrap from `V(final observation)` at time-limit truncations, which needs
+    /// [`crate::learner::Rollout::final_values`]. `false` treats every episode end as terminal,
+    /// as the reference code does [false].
+    pub bootstrap_truncated: bool,
+    /// Layer sizes [the paper's].
+    pub model: ModelConfig,
+    /// Frames per convolution call in the encoders; 0: all at once [0].
+    pub encoder_chunk: usize,
+    /// Envs per forward/backward pass of an update (gradients are accumulated, the result is
+    /// the same up to float rounding); 0: all at once [0].
+    pub update_env_chunk: usize,
+}
+
+impl Default for LearnerConfig {
+    fn default() -> Self {
+        LearnerConfig::preset(Preset::Reference, EnvKind::Maze)
+    }
+}
+
+impl LearnerConfig {
+    /// The preset's values for `env` (ICM curiosity, LSTM policy).
+    pub fn preset(preset: Preset, env: EnvKind) -> LearnerConfig {
+        let (eta, entropy) = match env {
+            EnvKind::Maze => (0.01, 0.01),
+            EnvKind::Platformer => (0.2, 0.0005),
+        };
+        let (lr, policy_weight, icm_scale) = match preset {
+            Preset::Reference => (1e-4, 1.0, 10.0),
+            Preset::Paper => (1e-3, 0.1, 1.0),
+        };
+        LearnerConfig {
+            policy: PolicyKind::Lstm,
+            curiosity: Curiosity::Icm,
+            noise_loc: 0.0,
+            noise_scale: 0.01,
+            lr,
+            adam_beta1: 0.9,
+            adam_beta2: 0.999,
+            adam_eps: 1e-8,
+            gamma: 0.99,
+            gae_lambda: 1.0,
+            entropy_coef: entropy,
+            value_coef: 0.5,
+            policy_weight,
+            icm_scale,
+            beta: 0.2,
+            eta,
+            loss_scale: 20.0,
+            grad_clip: 40.0,
+            reward_clip: Some(1.0),
+            forward_trains_encoder: true,
+            bootstrap_truncated: false,
+            model: ModelConfig::default(),
+            encoder_chunk: 0,
+            update_env_chunk: 0,
+        }
+    }
+
+    /// The preset for `env` with `curiosity`; ICM-pixels gets its own η and scale (the
+    /// reference code's state predictor: η 0.5, scale 30-50, here 40 for `reference` and 4 for
+    /// `paper`).
+    pub fn preset_with(preset: Preset, env: EnvKind, curiosity: Curiosity) -> LearnerConfig {
+        let mut cfg = LearnerConfig::preset(preset, env);
+        cfg.curiosity = curiosity;
+        if curiosity == Curiosity::Pixels {
+            cfg.eta = 0.5;
+            cfg.icm_scale = match preset {
+                Preset::Reference => 40.0,
+                Preset::Paper => 4.0,
+            };
+        }
+        cfg
+    }
+
+    /// Check every value; the message names the field and the value.
+    pub fn validate(&self) -> Result<()> {
+        fn bad(msg: String) -> Result<()> {
+            Err(Error::config(msg))
+        }
+        fn finite(name: &str, v: f64) -> Result<()> {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                bad(format!("{name} must be a finite number, got {v}"))
+            }
+        }
+        let f = [
+            ("noise_loc", self.noise_loc as f64),
+            ("noise_scale", self.noise_scale as f64),
+            ("lr", self.lr),
+            ("adam_beta1", self.adam_beta1),
+            ("adam_beta2", self.adam_beta2),
+            ("adam_eps", self.adam_eps),
+            ("gamma", self.gamma as f64),
+            ("gae_lambda", self.gae_lambda as f64),
+            ("entropy_coef", self.entropy_coef as f64),
+            ("value_coef", self.value_coef as f64),
+            ("policy_weight", self.policy_weight as f64),
+            ("icm_scale", self.icm_scale as f64),
+            ("beta", self.beta as f64),
+            ("eta", self.eta as f64),
+            ("loss_scale", self.loss_scale as f64),
+            ("grad_clip", self.grad_clip as f64),
+        ];
+        for (name, v) in f {
+            finite(name, v)?;
+        }
+        if self.lr <= 0.0 {
+            return bad(format!("lr (learning rate) must be > 0, got {}", self.lr));
+        }
+        for (name, v) in [
+            ("adam_beta1", self.adam_beta1),
+            ("adam_beta2", self.adam_beta2),
+        ] {
+            if !(0.0..1.0).contains(&v) {
+                return bad(format!("{name} must be in [0, 1), got {v}"));
+            }
+        }
+        if self.adam_eps <= 0.0 {
+            return bad(format!("adam_eps must be > 0, got {}", self.adam_eps));
+        }
+        for (name, v) in [
+            ("gamma", self.gamma),
+            ("gae_lambda", self.gae_lambda),
+            ("beta", self.beta),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return bad(format!("{name} must be in [0, 1], got {v}"));
+            }
+        }
+        for (name, v) in [
+            ("entropy_coef", self.entropy_coef),
+            ("value_coef", self.value_coef),
+            ("policy_weight", self.policy_weight),
+            ("icm_scale", self.icm_scale),
+            ("eta", self.eta),
+            ("grad_clip", self.grad_clip),
+        ] {
+            if v < 0.0 {
+                return bad(format!("{name} must be >= 0, got {v}"));
+            }
+        }
+        if self.loss_scale <= 0.0 {
+            return bad(format!("loss_scale must be > 0, got {}", self.loss_scale));
+        }
+        if self.curiosity.is_noise() && self.noise_scale < 0.0 {
+            return bad(format!(
+                "noise_scale must be >= 0, got {}",
+                self.noise_scale
+            ));
+        }
+        if let Some(c) = self.reward_clip
+            && !(c.is_finite() && c > 0.0)
+        {
+            return bad(format!(
+                "reward_clip must be a positive number (or null for no clipping), got {c}"
+            ));
+        }
+        let m = &self.model;
+        for (name, v) in [
+            ("model.channels", m.channels),
+            ("model.lstm_hidden", m.lstm_hidden),
+            ("model.ff_hidden", m.ff_hidden),
+            ("model.icm_hidden", m.icm_hidden),
+        ] {
+            if v == 0 {
+                return bad(format!("{name} must be at least 1, got 0"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Check the number of actions an env offers.
+    pub fn validate_actions(num_actions: usize) -> Result<()> {
+        if num_actions == 0 {
+            return Err(Error::config(format!(
+                "the number of actions must be at least 1, got 0"
+            )));
+        }
+        if num_actions > 1024 {
+            return Err(Error::config(format!(
+                "the number of actions must be at most 1024, got {num_actions}"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Read a config from JSON (e.g. a run's `config.json` section); unknown fields are errors.
+    pub fn from_json(text: &str, path: &std::path::Path) -> Result<LearnerConfig> {
+        let cfg: LearnerConfig = serde_json::from_str(text).map_err(|source| Error::Json {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_validate() {
+        for p in [Preset::Reference, Preset::Paper] {
+            for e in [EnvKind::Maze, EnvKind::Platformer] {
+                for c in [
+                    Curiosity::Icm,
+                    Curiosity::Pixels,
+                    Curiosity::None,
+                    Curiosity::NoiseUniform,
+                    Curiosity::NoiseGaussian,
+                    Curiosity::NoiseLaplace,
+                ] {
+                    LearnerConfig::preset_with(p, e, c).validate().unwrap();
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,52 @@
+//! The "universe head": 4 × [Conv2d(C, 3×3, stride 2, pad 1) → ELU] on `[B, 4, 42, 42]`,
+//! flattened to `[B, 9 C]` (C = 32: 288 features). Shapes: 42 → 21 → 11 → 6 → 3.
+
+use burn::module::Module;
+use burn::nn::conv::Conv2d;
+use burn::tensor::Tensor;
+
+use super::init::Init;
+use super::{ModelConfig, elu};
+use crate::env::STACK;
+
+/// The convolutional encoder shared in design (not in weights) by the policy and the ICM.
+#[derive(Module, Debug)]
+pub struct Encoder {
+    /// The four convolutions, input first.
+    pub convs: Vec<Conv2d>,
+}
+
+impl Encoder {
+    /// A freshly initialised encoder.
+    pub fn new(cfg: &ModelConfig, init: &mut Init) -> Encoder {
+        let c = cfg.channels;
+        let convs = (0..4)
+            .map(|i| init.conv3x3s2(if i == 0 { STACK } else { c }, c))
+            .collect();
+        Encoder { convs }
+    }
+
+    /// `[B, 4, 42, 42]` → `[B, 9 C]`. With `chunk > 0` the batch goes through the convolutions
+    /// `chunk` frames at a time (bounds the size of one allocation, e.g. for lavapipe's 128 MiB
+    /// cap); the result is the same.
+    pub fn forward(&self, x: Tensor<4>, chunk: usize) -> Tensor<2> {
+        let b = x.dims()[0];
+        if chunk == 0 || b <= chunk {
+            return self.forward_all(x);
+        }
+        let parts: Vec<Tensor<2>> = (0..b)
+            .step_by(chunk)
+            .map(|s| self.forward_all(x.clone().narrow(0, s, chunk.min(b - s))))
+            .collect();
+        Tensor::cat(parts, 0)
+    }
+
+    fn forward_all(&self, x: Tensor<4>) -> Tensor<2> {
+        let mut h = x;
+        for conv in &self.convs {
+            h = elu(conv.forward(h));
+        }
+        let [b, c, hh, ww] = h.dims();
+        h.reshape([b, c * hh * ww])
+    }
+}

@@ -1,0 +1,77 @@
+//! Observations as the envs produce them: `u8 [env][frame][y][x]`, packed little-endian four
+//! pixels to a 32-bit word ([`OBS_WORDS`] words per env), which is the same memory as the env's
+//! device buffer. The networks take `[B, 4, 42, 42]` floats in `[0, 1]` (pixel / 255).
+
+use burn::tensor::{DType, Device, Int, Tensor, TensorData};
+
+use crate::env::{FRAME, OBS_BYTES, STACK};
+use crate::error::{Error, Result};
+
+/// 32-bit words of one env's packed observation (1764).
+pub const OBS_WORDS: usize = OBS_BYTES / 4;
+
+/// Packed observations `[n, OBS_WORDS]` (Int, 32-bit) from the host bytes of `n` envs
+/// (`u8 [env][frame][y][x]`, as [`crate::env::VecEnv::observations`] returns them).
+pub fn packed_from_bytes(bytes: &[u8], n: usize, device: &Device) -> Result<Tensor<2, Int>> {
+    if bytes.len() != n * OBS_BYTES {
+        return Err(Error::Usage(format!(
+            "observations: got {} bytes for {n} envs, expected {} ({OBS_BYTES} per env)",
+            bytes.len(),
+            n * OBS_BYTES
+        )));
+    }
+    let words: Vec<i32> = bytes
+        .chunks_exact(4)
+        .map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    Ok(Tensor::from_data(
+        TensorData::new(words, [n, OBS_WORDS]),
+        (device, DType::I32),
+    ))
+}
+
+/// Packed observations `[n, OBS_WORDS]` from words already in memory (e.g. a copy of the env's
+/// device buffer read back for a test).
+pub fn packed_from_words(words: &[u32], n: usize, device: &Device) -> Result<Tensor<2, Int>> {
+    if words.len() != n * OBS_WORDS {
+        return Err(Error::Usage(format!(
+            "observations: got {} words for {n} envs, expected {}",
+            words.len(),
+            n * OBS_WORDS
+        )));
+    }
+    let words: Vec<i32> = words.iter().map(|w| *w as i32).collect();
+    Ok(Tensor::from_data(
+        TensorData::new(words, [n, OBS_WORDS]),
+        (device, DType::I32),
+    ))
+}
+
+/// Unpack `[B, OBS_WORDS]` words into `[B, 4, 42, 42]` floats in `[0, 1]`, on the tensor's own
+/// device (four shifts and masks, then one division by 255).
+pub fn unpack(packed: Tensor<2, Int>) -> Tensor<4> {
+    let [b, w] = packed.dims();
+    assert_eq!(
+        w, OBS_WORDS,
+        "packed observations must have {OBS_WORDS} words per env"
+    );
+    let bytes: Vec<Tensor<2, Int>> = (0..4)
+        .map(|k| {
+            packed
+                .clone()
+                .bitwise_right_shift_scalar(8 * k)
+                .bitwise_and_scalar(255)
+        })
+        .collect();
+    // [B, words, 4]: byte k of word w is pixel 4w + k.
+    let px: Tensor<3, Int> = Tensor::stack(bytes, 2);
+    px.reshape([b, STACK, FRAME, FRAME])
+        .float()
+        .div_scalar(255.0)
+}
+
+/// Unpack `[T, N, OBS_WORDS]` into `[T * N, 4, 42, 42]` (time-major rows).
+pub fn unpack_seq(packed: Tensor<3, Int>) -> Tensor<4> {
+    let [t, n, w] = packed.dims();
+    unpack(packed.reshape([t * n, w]))
+}
