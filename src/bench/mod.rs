@@ -3,6 +3,7 @@
 
 pub mod env;
 pub mod train;
+pub mod learn;
 
 /// Seconds of CPU time this process has used (all threads: lavapipe's and burn's workers too).
 pub fn process_cpu_seconds() -> f64 {

@@ -5,4 +5,5 @@
 mod common;
 mod interop;
 mod layout;
+mod learner;
 mod rng;
