@@ -4,4 +4,5 @@
 
 mod common;
 mod layout;
+mod maze_equiv;
 mod rng;

@@ -1,0 +1,791 @@
+//! CPU twin of `shaders/maze/common.wgsl`, `step.wgsl` and `render.wgsl`, line for line: the
+//! same function names, the same integer operations in the same order, so every state field
+//! and every observation byte agrees with the WGSL path. Envs run on `std::thread::scope`
+//! threads (each env is independent; summaries are sorted by the host).
+
+use super::map::WALL;
+use super::tables::*;
+use super::{MazeParams, MazeState, MazeView};
+use crate::env::rng::{rng_below, rng_key, rng_u32};
+use crate::env::{EpisodeSummary, FLAG_SUCCESS, FLAG_TERMINATED, FLAG_TRUNCATED, FRAME, OBS_BYTES};
+
+/// Actions.
+pub const NOOP: u32 = 0;
+/// Thrust along the heading.
+pub const FORWARD: u32 = 1;
+/// Turn clockwise (heading decreases).
+pub const TURN_RIGHT: u32 = 2;
+/// Turn anticlockwise (heading increases).
+pub const TURN_LEFT: u32 = 3;
+
+/// Doom's SLOWTURNTICS: a turn held for fewer tics than this turns at the slow rate.
+pub const SLOW_TURN_TICS: u32 = 6;
+/// Slow turn per tic (Doom angleturn[2] = 320, << 16): 1.758°.
+pub const TURN_SLOW: u32 = 320 << 16;
+/// Normal turn per tic (angleturn[0] = 640, << 16): 3.516°.
+pub const TURN_FAST: u32 = 640 << 16;
+/// Doom's STOPSPEED (1/16 unit per tic): below it, with no thrust, momentum stops.
+pub const STOP_SPEED: i32 = 0x1000;
+/// Momentum clamp per axis, 15 units per tic: below the 16-unit cell, so no wall is skipped.
+pub const MAX_MOVE: i32 = 15 << 16;
+/// Player radius, 16.16.
+pub const RADIUS16: i32 = 16 << 16;
+/// Goal pickup half-side, 16.16 (Chebyshev distance < 36).
+pub const PICKUP16: i32 = 36 << 16;
+/// Upper bound on a ray's cell steps (a 128×128 grid needs at most 258).
+pub const MAX_RAY_STEPS: u32 = 260;
+
+/// The world buffer as the twin reads it (words, and the same memory as bytes).
+#[derive(Clone, Copy)]
+pub struct World<'a> {
+    /// Words.
+    pub w: &'a [u32],
+    /// The same words as little-endian bytes (textures and the sprite are read bytewise).
+    pub b: &'a [u8],
+    /// Params.
+    pub p: &'a MazeParams,
+}
+
+// ---- common.wgsl ------------------------------------------------------------------------
+
+#[inline(always)]
+fn sin14(wd: World, fa: u32) -> i32 {
+    wd.w[OFF_SIN + fa as usize] as i32
+}
+
+#[inline(always)]
+fn cos14(wd: World, fa: u32) -> i32 {
+    wd.w[OFF_SIN + fa as usize + FINE / 4] as i32
+}
+
+/// The cell at (col, row), WALL outside the grid.
+#[inline(always)]
+pub fn cell_at(wd: World, col: i32, row: i32) -> u32 {
+    if col < 0 || row < 0 || col >= wd.p.cols as i32 || row >= wd.p.rows as i32 {
+        return WALL;
+    }
+    wd.w[(wd.p.off_cells + row as u32 * wd.p.cols + col as u32) as usize]
+}
+
+/// Spawn episode `k` of env `e`: spot and heading from `rng_key(seed, e, k, 0)`.
+pub fn spawn(wd: World, e: u32, k: u32) -> MazeState {
+    let p = wd.p;
+    let key = rng_key(p.seed, e, k, 0);
+    let spot = rng_below(key, 0, p.num_spots);
+    let base = (p.off_spots + spot * SPOT_WORDS as u32) as usize;
+    let mut heading = wd.w[base + 2];
+    if p.has_heading != 0 {
+        heading = p.heading_lo.wrapping_add(rng_below(key, 1, p.heading_n)) << 16;
+    }
+    let x = wd.w[base] as i32;
+    let y = wd.w[base + 1] as i32;
+    let lx = x - p.origin_x;
+    let ly = p.origin_y - y;
+    let area = cell_at(wd, lx >> 20, ly >> 20) & 0xFF;
+    MazeState {
+        x,
+        y,
+        mom_x: 0,
+        mom_y: 0,
+        heading,
+        turn_held: 0,
+        tic: 0,
+        episode: k,
+        length: 0,
+        ret: 0.0,
+        area,
+        visited: 1u32 << area,
+        success: 0,
+        spot,
+        _pad0: 0,
+        _pad1: 0,
+    }
+}
+
+// ---- step.wgsl --------------------------------------------------------------------------
+
+/// Whether column `col` holds a wall in any row the box at local `ly` covers.
+#[inline(always)]
+fn column_blocked(wd: World, col: i32, ly: i32) -> bool {
+    let r0 = (ly - RADIUS16) >> 20;
+    let r1 = (ly + RADIUS16 - 1) >> 20;
+    let mut r = r0;
+    while r <= r1 {
+        if cell_at(wd, col, r) == WALL {
+            return true;
+        }
+        r += 1;
+    }
+    false
+}
+
+/// Whether row `row` holds a wall in any column the box at local `lx` covers.
+#[inline(always)]
+fn row_blocked(wd: World, row: i32, lx: i32) -> bool {
+    let c0 = (lx - RADIUS16) >> 20;
+    let c1 = (lx + RADIUS16 - 1) >> 20;
+    let mut c = c0;
+    while c <= c1 {
+        if cell_at(wd, c, row) == WALL {
+            return true;
+        }
+        c += 1;
+    }
+    false
+}
+
+/// One tic of Doom's player movement in local coordinates (x right, y down): turn
+/// (G_BuildTiccmd's turnheld), thrust (P_Thrust), move x then y with walls clamping the box to
+/// the blocking cell's edge and stopping that axis (the slide), friction (P_XYMovement).
+pub fn tic_physics(wd: World, s: &mut MazeState, a: u32) {
+    if a == TURN_RIGHT || a == TURN_LEFT {
+        s.turn_held += 1;
+    } else {
+        s.turn_held = 0;
+    }
+    let mut turn = TURN_FAST;
+    if s.turn_held < SLOW_TURN_TICS {
+        turn = TURN_SLOW;
+    }
+    if a == TURN_RIGHT {
+        s.heading = s.heading.wrapping_sub(turn);
+    }
+    if a == TURN_LEFT {
+        s.heading = s.heading.wrapping_add(turn);
+    }
+    if a == FORWARD {
+        let fa = (s.heading >> 19) as usize;
+        s.mom_x += wd.w[OFF_THRUST + 2 * fa] as i32;
+        s.mom_y += wd.w[OFF_THRUST + 2 * fa + 1] as i32;
+    }
+    s.mom_x = s.mom_x.clamp(-MAX_MOVE, MAX_MOVE);
+    s.mom_y = s.mom_y.clamp(-MAX_MOVE, MAX_MOVE);
+
+    let mut lx = s.x - wd.p.origin_x;
+    let mut ly = wd.p.origin_y - s.y;
+    // x
+    let nx = lx + s.mom_x;
+    if s.mom_x > 0 {
+        let c = (nx + RADIUS16 - 1) >> 20;
+        if c != (lx + RADIUS16 - 1) >> 20 && column_blocked(wd, c, ly) {
+            lx = (c << 20) - RADIUS16;
+            s.mom_x = 0;
+        } else {
+            lx = nx;
+        }
+    } else if s.mom_x < 0 {
+        let c = (nx - RADIUS16) >> 20;
+        if c != (lx - RADIUS16) >> 20 && column_blocked(wd, c, ly) {
+            lx = ((c + 1) << 20) + RADIUS16;
+            s.mom_x = 0;
+        } else {
+            lx = nx;
+        }
+    }
+    // y (world y up = local y down)
+    let ny = ly - s.mom_y;
+    if s.mom_y < 0 {
+        let r = (ny + RADIUS16 - 1) >> 20;
+        if r != (ly + RADIUS16 - 1) >> 20 && row_blocked(wd, r, lx) {
+            ly = (r << 20) - RADIUS16;
+            s.mom_y = 0;
+        } else {
+            ly = ny;
+        }
+    } else if s.mom_y > 0 {
+        let r = (ny - RADIUS16) >> 20;
+        if r != (ly - RADIUS16) >> 20 && row_blocked(wd, r, lx) {
+            ly = ((r + 1) << 20) + RADIUS16;
+            s.mom_y = 0;
+        } else {
+            ly = ny;
+        }
+    }
+    s.x = lx + wd.p.origin_x;
+    s.y = wd.p.origin_y - ly;
+    // Friction: FixedMul(m, 0xE800) = (m * 59392) >> 16 = (m * 29) >> 5 exactly.
+    if s.mom_x > -STOP_SPEED
+        && s.mom_x < STOP_SPEED
+        && s.mom_y > -STOP_SPEED
+        && s.mom_y < STOP_SPEED
+        && a != FORWARD
+    {
+        s.mom_x = 0;
+        s.mom_y = 0;
+    } else {
+        s.mom_x = (s.mom_x * 29) >> 5;
+        s.mom_y = (s.mom_y * 29) >> 5;
+    }
+    s.area = cell_at(wd, lx >> 20, ly >> 20) & 0xFF;
+    s.visited |= 1u32 << s.area;
+}
+
+/// Step outputs of one env.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StepOut {
+    /// Reward summed over the tics.
+    pub reward: f32,
+    /// Terminated flag.
+    pub terminated: u32,
+    /// Truncated flag.
+    pub truncated: u32,
+}
+
+/// The step kernel for env `e` (`step.wgsl::step_main`): `repeat` tics of `action`, reward,
+/// episode end, the summary of a finished episode, auto-reset, and the views to render.
+pub fn step_env(
+    wd: World,
+    e: u32,
+    action: u32,
+    s: &mut MazeState,
+    v: &mut MazeView,
+    ring: &mut Vec<EpisodeSummary>,
+) -> StepOut {
+    let p = wd.p;
+    let mut a = action;
+    if a > TURN_LEFT {
+        a = NOOP;
+    }
+    let mut reward = 0.0f32;
+    let mut term = 0u32;
+    let mut trunc = 0u32;
+    let mut played = 0u32;
+    let mut ax = s.x;
+    let mut ay = s.y;
+    let mut ah = s.heading;
+    let mut t = 0u32;
+    while t < p.repeat {
+        if term != 0 || trunc != 0 {
+            break;
+        }
+        ax = s.x;
+        ay = s.y;
+        ah = s.heading;
+        tic_physics(wd, s, a);
+        s.tic += 1;
+        played += 1;
+        if p.no_reward == 0 {
+            reward += p.living_penalty;
+            if (s.x - p.goal_x).abs() < PICKUP16 && (s.y - p.goal_y).abs() < PICKUP16 {
+                reward += 1.0;
+                term = 1;
+                s.success = 1;
+            }
+        }
+        if term == 0 && s.tic >= p.timeout {
+            trunc = 1;
+        }
+        t += 1;
+    }
+    s.length += 1;
+    s.ret += reward;
+    v.ax = ax;
+    v.ay = ay;
+    v.ah = ah;
+    v.bx = s.x;
+    v.by = s.y;
+    v.bh = s.heading;
+    v.nviews = played.min(2);
+    v.key_frame = rng_key(p.seed, e, s.episode, s.tic);
+    v.spawn = 0;
+    if term != 0 || trunc != 0 {
+        let mut flags = 0u32;
+        if s.success != 0 {
+            flags |= FLAG_SUCCESS;
+        }
+        if term != 0 {
+            flags |= FLAG_TERMINATED;
+        }
+        if trunc != 0 {
+            flags |= FLAG_TRUNCATED;
+        }
+        let summary = EpisodeSummary {
+            env: e,
+            episode: s.episode,
+            episode_return: s.ret,
+            length: s.length,
+            flags,
+            visited: s.visited,
+            metric: (s.visited & p.room_mask).count_ones() as i32,
+            cause: s.area,
+        };
+        ring.push(summary);
+        *s = spawn(wd, e, s.episode + 1);
+        v.spawn = 1;
+        v.sx = s.x;
+        v.sy = s.y;
+        v.sh = s.heading;
+        v.key_spawn = rng_key(p.seed, e, s.episode, 0);
+    }
+    StepOut {
+        reward,
+        terminated: term,
+        truncated: trunc,
+    }
+}
+
+/// The reset kernel for env `e` (`step.wgsl::reset_main`): episode 0 and a spawn-only view.
+pub fn reset_env(wd: World, e: u32, s: &mut MazeState, v: &mut MazeView) {
+    *s = spawn(wd, e, 0);
+    *v = MazeView::default();
+    v.spawn = 1;
+    v.sx = s.x;
+    v.sy = s.y;
+    v.sh = s.heading;
+    v.key_spawn = rng_key(wd.p.seed, e, 0, 0);
+}
+
+// ---- render.wgsl ------------------------------------------------------------------------
+
+/// Texel `idx` of texture slot `slot` (bytes, column-major 64×128).
+#[inline(always)]
+fn tex_texel(wd: World, slot: u32, idx: u32) -> u32 {
+    wd.b[((wd.p.off_tex + slot * TEX_WORDS as u32) * 4 + idx) as usize] as u32
+}
+
+#[inline(always)]
+fn sprite_texel(wd: World, idx: u32) -> u32 {
+    wd.b[OFF_SPRITE * 4 + idx as usize] as u32
+}
+
+/// What one source column shows: its wall slice and the goal sprite's part in it.
+#[derive(Clone, Copy)]
+struct Column {
+    top: i32,
+    bot: i32,
+    iscale: i32,
+    u: u32,
+    slot: u32,
+    light: u32,
+    spr: bool,
+    su: u32,
+}
+
+/// The goal sprite's projection for one pose (per frame, not per column).
+#[derive(Clone, Copy)]
+struct Sprite {
+    on: bool,
+    tz: i32,
+    x1: i32,
+    x2: i32,
+    top: i32,
+    bot: i32,
+}
+
+/// Cast one ray from (px, py) (local, 1/32 unit) along (rdx, rdy) (2.14) through the grid
+/// (integer DDA: crossing times scaled by |rdx|·|rdy|), and build its column.
+#[inline(always)]
+fn cast_column(wd: World, px: i32, py: i32, rdx: i32, rdy: i32, sp: Sprite, cc: i32) -> Column {
+    let mut cx = px >> 9;
+    let mut cy = py >> 9;
+    let ax = rdx.unsigned_abs();
+    let ay = rdy.unsigned_abs();
+    let mut stepx = -1i32;
+    let mut distx = px - (cx << 9);
+    if rdx > 0 {
+        stepx = 1;
+        distx = ((cx + 1) << 9) - px;
+    }
+    let mut stepy = -1i32;
+    let mut disty = py - (cy << 9);
+    if rdy > 0 {
+        stepy = 1;
+        disty = ((cy + 1) << 9) - py;
+    }
+    let mut tx = 0xFFFF_FFFFu32;
+    let mut dtx = 0u32;
+    if ax != 0 {
+        tx = distx as u32 * ay;
+        dtx = 512 * ay;
+    }
+    let mut ty = 0xFFFF_FFFFu32;
+    let mut dty = 0u32;
+    if ay != 0 {
+        ty = disty as u32 * ax;
+        dty = 512 * ax;
+    }
+    let mut slot = cell_at(wd, cx, cy) >> 8;
+    let mut side = 0u32;
+    let mut i = 0u32;
+    while i < MAX_RAY_STEPS {
+        if tx <= ty {
+            cx += stepx;
+            tx += dtx;
+            side = 0;
+        } else {
+            cy += stepy;
+            ty += dty;
+            side = 1;
+        }
+        let c = cell_at(wd, cx, cy);
+        if c == WALL {
+            break;
+        }
+        slot = c >> 8;
+        i += 1;
+    }
+    let mut perp: u32;
+    let mut along: i32;
+    if side == 0 {
+        let mut line = (cx + 1) << 9;
+        if stepx > 0 {
+            line = cx << 9;
+        }
+        perp = ((line - px).unsigned_abs() * 16384) / ax.max(1);
+        let off = ((perp * ay) >> 14) as i32;
+        along = py + off;
+        if rdy < 0 {
+            along = py - off;
+        }
+    } else {
+        let mut line = (cy + 1) << 9;
+        if stepy > 0 {
+            line = cy << 9;
+        }
+        perp = ((line - py).unsigned_abs() * 16384) / ay.max(1);
+        let off = ((perp * ax) >> 14) as i32;
+        along = px + off;
+        if rdx < 0 {
+            along = px - off;
+        }
+    }
+    perp = perp.max(1);
+    let mut u = ((along >> 5) & 63) as u32;
+    if (side == 0 && stepx < 0) || (side == 1 && stepy > 0) {
+        u = 63 - u;
+    }
+    let scale = (786432 / perp) as i32;
+    let mut light = wd.w[OFF_LIGHT + (perp >> 9).min(LIGHT_N as u32 - 1) as usize];
+    if side == 1 {
+        light = (light * 13) >> 4;
+    }
+    let spr = sp.on && cc >= sp.x1 && cc < sp.x2 && ((sp.tz * 2) as u32) < perp;
+    let mut su = 0u32;
+    if spr {
+        su = (((cc - sp.x1) * SPR_W as i32) / (sp.x2 - sp.x1)) as u32;
+    }
+    Column {
+        top: CENTER_Y * 256 - (CEILING - VIEW_Z) * scale,
+        bot: CENTER_Y * 256 + VIEW_Z * scale,
+        iscale: ((perp * 64) / 3) as i32,
+        u,
+        slot,
+        light,
+        spr,
+        su,
+    }
+}
+
+/// Grey of source row `r` in column `col` (the 160×120 frame's pixel).
+#[inline(always)]
+fn sample(wd: World, col: &Column, sp: &Sprite, r: u32) -> u32 {
+    let rc = (r * 256 + 128) as i32;
+    if col.spr && rc >= sp.top && rc < sp.bot {
+        let sv = (((rc - sp.top) * SPR_H as i32) / (sp.bot - sp.top)) as u32;
+        let t = sprite_texel(wd, col.su * SPR_H as u32 + sv);
+        if t != 0 {
+            return t;
+        }
+    }
+    if rc < col.top || rc >= col.bot {
+        return wd.w[OFF_FC + r as usize];
+    }
+    let v16 = ((CEILING - VIEW_Z) << 16) + (((2 * r as i32 + 1 - 120) * col.iscale) >> 1);
+    let v = (v16 >> 16).clamp(0, TEX_H as i32 - 1) as u32;
+    (tex_texel(wd, col.slot, col.u * TEX_H as u32 + v) * col.light) >> 8
+}
+
+/// The goal sprite's screen box for a camera at world (x, y) looking along fine angle
+/// (sn, cs): depth tz (1/16 unit), columns [x1, x2) and rows [top, bot) in 1/256 pixel.
+#[inline(always)]
+fn project_sprite(wd: World, x: i32, y: i32, sn: i32, cs: i32) -> Sprite {
+    let gx = (wd.p.goal_x - x) >> 12;
+    let gy = (wd.p.goal_y - y) >> 12;
+    let tz = (gx * cs + gy * sn) >> 14;
+    let tx = (gx * sn - gy * cs) >> 14;
+    let mut sp = Sprite {
+        on: false,
+        tz,
+        x1: 0,
+        x2: 0,
+        top: 0,
+        bot: 0,
+    };
+    if tz >= 64 {
+        let xc = FOCAL_X * 256 + (tx * (FOCAL_X * 256)) / tz;
+        let hw = (16 * FOCAL_X * 256 * 16) / tz;
+        sp.on = true;
+        sp.x1 = xc - hw;
+        sp.x2 = xc + hw;
+        sp.top = CENTER_Y * 256 + ((VIEW_Z - SPR_H as i32) * FOCAL_Y * 256 * 16) / tz;
+        sp.bot = CENTER_Y * 256 + (VIEW_Z * FOCAL_Y * 256 * 16) / tz;
+    }
+    sp
+}
+
+/// Output column `ox` (42 pixels) of the 42×42 frame seen from world (x, y) with heading
+/// `h`: two rays (its two bilinear source columns), 42×2 source rows each, OpenCV-style
+/// integer bilinear (11-bit weights, one rounding at the end).
+pub fn render_ox(wd: World, x: i32, y: i32, h: u32, ox: u32, out: &mut [u32; FRAME]) {
+    let fa = h >> 19;
+    let sn = sin14(wd, fa);
+    let cs = cos14(wd, fa);
+    let px = (x - wd.p.origin_x) >> 11;
+    let py = (wd.p.origin_y - y) >> 11;
+    let sp = project_sprite(wd, x, y, sn, cs);
+    let cb = OFF_COLS + 8 * ox as usize;
+    let mut acc = [[0u32; FRAME]; 2];
+    for (k, acc_k) in acc.iter_mut().enumerate() {
+        let camx = wd.w[cb + k] as i32;
+        let cc = wd.w[cb + 4 + k] as i32;
+        let rdx = cs + ((sn * camx) >> 14);
+        let rdy = -sn + ((cs * camx) >> 14);
+        let col = cast_column(wd, px, py, rdx, rdy, sp, cc);
+        for (oy, a) in acc_k.iter_mut().enumerate() {
+            let rb = OFF_ROWS + 4 * oy;
+            let r0 = wd.w[rb];
+            let rc0 = (r0 * 256 + 128) as i32;
+            if !col.spr && (rc0 + 256 < col.top || rc0 >= col.bot) {
+                *a = wd.w[rb + 3];
+            } else {
+                *a = wd.w[rb + 1] * sample(wd, &col, &sp, r0)
+                    + wd.w[rb + 2] * sample(wd, &col, &sp, r0 + 1);
+            }
+        }
+    }
+    let wx0 = wd.w[cb + 2];
+    let wx1 = wd.w[cb + 3];
+    for oy in 0..FRAME {
+        out[oy] = (wx0 * acc[0][oy] + wx1 * acc[1][oy] + (1 << 21)) >> 22;
+    }
+}
+
+/// Pack pixels `4w..4w+4` of a frame into a word, the noise rectangle replaced by bytes of
+/// `rng_u32(key, 16 + w)` when noise is on.
+#[inline(always)]
+fn frame_word(wd: World, px: &[u32], w: u32, key: u32) -> u32 {
+    let noise = rng_u32(key, 16 + w);
+    let mut out = 0u32;
+    let mut j = 0u32;
+    while j < 4 {
+        let p = 4 * w + j;
+        let x = p % FRAME as u32;
+        let y = p / FRAME as u32;
+        let mut v = px[p as usize];
+        if wd.p.noise != 0 && x >= NOISE_X0 && x < NOISE_X1 && y >= NOISE_Y0 && y < NOISE_Y1 {
+            v = (noise >> (8 * j)) & 255;
+        }
+        out |= v << (8 * j);
+        j += 1;
+    }
+    out
+}
+
+/// The render kernel for one env (`render.wgsl::render_main`, one workgroup): the column
+/// phase fills the step frame (max over the two views) and the spawn frame, the word phase
+/// shifts the stack, writes the final observation of a finished episode, and the new frame.
+pub fn render_env(wd: World, v: &MazeView, obs: &mut [u8], final_obs: &mut [u8]) {
+    let mut frame_px = [0u32; FRAME * FRAME];
+    let mut spawn_px = [0u32; FRAME * FRAME];
+    let mut col = [0u32; FRAME];
+    let mut col_a = [0u32; FRAME];
+    for ox in 0..FRAME as u32 {
+        if v.nviews > 0 {
+            render_ox(wd, v.bx, v.by, v.bh, ox, &mut col);
+            if v.nviews > 1 {
+                render_ox(wd, v.ax, v.ay, v.ah, ox, &mut col_a);
+                for oy in 0..FRAME {
+                    col[oy] = col[oy].max(col_a[oy]);
+                }
+            }
+            for oy in 0..FRAME {
+                frame_px[oy * FRAME + ox as usize] = col[oy];
+            }
+        }
+        if v.spawn != 0 {
+            render_ox(wd, v.sx, v.sy, v.sh, ox, &mut col);
+            for oy in 0..FRAME {
+                spawn_px[oy * FRAME + ox as usize] = col[oy];
+            }
+        }
+    }
+    const FB: usize = FRAME * FRAME;
+    if v.nviews > 0 && v.spawn != 0 {
+        final_obs[..3 * FB].copy_from_slice(&obs[FB..]);
+    }
+    if v.nviews > 0 && v.spawn == 0 {
+        obs.copy_within(FB.., 0);
+    }
+    if v.spawn != 0 {
+        obs[..3 * FB].fill(0);
+    }
+    for w in 0..(FB / 4) as u32 {
+        let o = 4 * w as usize;
+        if v.nviews > 0 {
+            let nf = frame_word(wd, &frame_px, w, v.key_frame).to_le_bytes();
+            if v.spawn != 0 {
+                final_obs[3 * FB + o..3 * FB + o + 4].copy_from_slice(&nf);
+            } else {
+                obs[3 * FB + o..3 * FB + o + 4].copy_from_slice(&nf);
+            }
+        }
+        if v.spawn != 0 {
+            let sf = frame_word(wd, &spawn_px, w, v.key_spawn).to_le_bytes();
+            obs[3 * FB + o..3 * FB + o + 4].copy_from_slice(&sf);
+        }
+    }
+}
+
+/// The host side of the CPU path: every array the device path keeps in buffers.
+pub struct CpuMaze {
+    /// Per-env state.
+    pub state: Vec<MazeState>,
+    /// Per-env views of the last step.
+    pub views: Vec<MazeView>,
+    /// Observations `[env][frame][y][x]`.
+    pub obs: Vec<u8>,
+    /// Final observations of the most recently finished episode of each env.
+    pub final_obs: Vec<u8>,
+    /// Rewards of the last step.
+    pub rewards: Vec<f32>,
+    /// Terminated flags of the last step.
+    pub terminated: Vec<u32>,
+    /// Truncated flags of the last step.
+    pub truncated: Vec<u32>,
+    /// Finished-episode summaries since the last take (the device's ring).
+    pub ring: Vec<EpisodeSummary>,
+    threads: usize,
+}
+
+/// Envs per thread below which the CPU path does not spawn threads.
+const MIN_ENVS_PER_THREAD: usize = 16;
+
+impl CpuMaze {
+    /// Zeroed arrays for `n` envs.
+    pub fn new(n: usize) -> CpuMaze {
+        let hw = std::thread::available_parallelism().map_or(1, |x| x.get());
+        CpuMaze {
+            state: vec![MazeState::default(); n],
+            views: vec![MazeView::default(); n],
+            obs: vec![0; n * OBS_BYTES],
+            final_obs: vec![0; n * OBS_BYTES],
+            rewards: vec![0.0; n],
+            terminated: vec![0; n],
+            truncated: vec![0; n],
+            ring: Vec::new(),
+            threads: hw.clamp(1, (n / MIN_ENVS_PER_THREAD).max(1)),
+        }
+    }
+
+    /// Reset every env (the reset kernel, then the render kernel).
+    pub fn reset(&mut self, wd: World) {
+        self.ring.clear();
+        self.rewards.fill(0.0);
+        self.terminated.fill(0);
+        self.truncated.fill(0);
+        self.final_obs.fill(0);
+        let n = self.state.len();
+        let chunk = n.div_ceil(self.threads);
+        let nchunks = n.div_ceil(chunk);
+        std::thread::scope(|scope| {
+            let parts = self
+                .state
+                .chunks_mut(chunk)
+                .zip(self.views.chunks_mut(chunk))
+                .zip(self.obs.chunks_mut(chunk * OBS_BYTES))
+                .zip(self.final_obs.chunks_mut(chunk * OBS_BYTES))
+                .enumerate();
+            for (ci, (((st, vw), ob), fo)) in parts {
+                let mut job = move || {
+                    for i in 0..st.len() {
+                        let e = (ci * chunk + i) as u32;
+                        reset_env(wd, e, &mut st[i], &mut vw[i]);
+                        render_env(
+                            wd,
+                            &vw[i],
+                            &mut ob[i * OBS_BYTES..(i + 1) * OBS_BYTES],
+                            &mut fo[i * OBS_BYTES..(i + 1) * OBS_BYTES],
+                        );
+                    }
+                };
+                if ci + 1 == nchunks {
+                    job();
+                } else {
+                    scope.spawn(job);
+                }
+            }
+        });
+    }
+
+    /// One agent step of every env (the step kernel, then the render kernel, per env).
+    pub fn step(&mut self, wd: World, actions: &[u32]) {
+        let n = self.state.len();
+        let chunk = n.div_ceil(self.threads);
+        let nchunks = n.div_ceil(chunk);
+        let mut rings: Vec<Vec<EpisodeSummary>> = vec![Vec::new(); nchunks];
+        std::thread::scope(|scope| {
+            let parts = self
+                .state
+                .chunks_mut(chunk)
+                .zip(self.views.chunks_mut(chunk))
+                .zip(self.obs.chunks_mut(chunk * OBS_BYTES))
+                .zip(self.final_obs.chunks_mut(chunk * OBS_BYTES))
+                .zip(self.rewards.chunks_mut(chunk))
+                .zip(self.terminated.chunks_mut(chunk))
+                .zip(self.truncated.chunks_mut(chunk))
+                .zip(rings.iter_mut())
+                .enumerate();
+            for (ci, (((((((st, vw), ob), fo), rw), te), tr), ring)) in parts {
+                let acts = &actions[ci * chunk..ci * chunk + st.len()];
+                let mut job = move || {
+                    for i in 0..st.len() {
+                        let e = (ci * chunk + i) as u32;
+                        let out = step_env(wd, e, acts[i], &mut st[i], &mut vw[i], ring);
+                        rw[i] = out.reward;
+                        te[i] = out.terminated;
+                        tr[i] = out.truncated;
+                        render_env(
+                            wd,
+                            &vw[i],
+                            &mut ob[i * OBS_BYTES..(i + 1) * OBS_BYTES],
+                            &mut fo[i * OBS_BYTES..(i + 1) * OBS_BYTES],
+                        );
+                    }
+                };
+                if ci + 1 == nchunks {
+                    job();
+                } else {
+                    scope.spawn(job);
+                }
+            }
+        });
+        for r in rings {
+            self.ring.extend(r);
+        }
+    }
+}
+
+/// Debug render of the whole 160×120 source frame seen from world (x, y) with heading `h`,
+/// pixel for pixel with the same [`cast_column`] / [`sample`] the observation uses (the
+/// observation's 42×42 is the bilinear downscale of this frame's tapped rows and columns).
+pub fn full_frame(wd: World, x: i32, y: i32, h: u32) -> Vec<u8> {
+    let fa = h >> 19;
+    let sn = sin14(wd, fa);
+    let cs = cos14(wd, fa);
+    let px = (x - wd.p.origin_x) >> 11;
+    let py = (wd.p.origin_y - y) >> 11;
+    let sp = project_sprite(wd, x, y, sn, cs);
+    let mut out = vec![0u8; (SRC_W * SRC_H) as usize];
+    for c in 0..SRC_W {
+        let camx = ((((2 * c + 1) as f64 - SRC_W as f64) / (2.0 * FOCAL_X as f64)) * 16384.0)
+            .round() as i32;
+        let cc = ((2 * c + 1) * 128) as i32;
+        let rdx = cs + ((sn * camx) >> 14);
+        let rdy = -sn + ((cs * camx) >> 14);
+        let col = cast_column(wd, px, py, rdx, rdy, sp, cc);
+        for r in 0..SRC_H {
+            out[(r * SRC_W + c) as usize] = sample(wd, &col, &sp, r) as u8;
+        }
+    }
+    out
+}

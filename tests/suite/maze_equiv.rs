@@ -1,0 +1,107 @@
+//! WGSL (on the shared device: lavapipe in CI) versus the CPU twin: every state byte, every
+//! observation byte, rewards, episode ends, summaries and final observations, step by step
+//! under random actions.
+
+use gpucur::env::maze::{MazeEnv, MazeState, MazeView};
+use gpucur::env::rng::{rng_below, rng_key};
+use gpucur::env::{EnvConfig, OBS_BYTES, VecEnv};
+use gpucur::gpu::Backend;
+
+/// Run `n` envs of `cfg` for `steps` steps on both paths and compare everything each step.
+/// Returns (episodes finished, successes) so callers can check the run was not trivial.
+pub fn compare(cfg: &EnvConfig, n: usize, steps: usize, seed: u32) -> (usize, usize) {
+    let ctx = crate::common::gpu();
+    let mut cpu = MazeEnv::new(cfg, &Backend::Cpu, n).unwrap();
+    let mut gpu = MazeEnv::new(cfg, &Backend::Wgpu(ctx), n).unwrap();
+    cpu.reset(seed).unwrap();
+    gpu.reset(seed).unwrap();
+    let (mut episodes, mut successes) = (0, 0);
+    let mut finals_checked = 0;
+    for t in 0..=steps {
+        if t > 0 {
+            // Random actions with runs (an agent that walks somewhere), including
+            // out-of-range values on purpose only through the device path's contract.
+            let actions: Vec<u32> = (0..n as u32)
+                .map(|e| {
+                    let k = rng_key(seed ^ 0xacde, e, (t / 3) as u32, 0);
+                    let r = rng_below(k, 0, 8);
+                    if r < 4 { 1 } else { r - 4 }
+                })
+                .collect();
+            cpu.step(&actions).unwrap();
+            gpu.step(&actions).unwrap();
+        }
+        let sc = cpu.state_bytes().unwrap();
+        let sg = gpu.state_bytes().unwrap();
+        if sc != sg {
+            let a: Vec<MazeState> = bytemuck::pod_collect_to_vec(&sc);
+            let b: Vec<MazeState> = bytemuck::pod_collect_to_vec(&sg);
+            let e = (0..n).find(|&e| a[e] != b[e]).unwrap();
+            panic!(
+                "step {t}: state of env {e} differs:\ncpu {:?}\ngpu {:?}",
+                a[e], b[e]
+            );
+        }
+        let oc = cpu.observations().unwrap().into_owned();
+        let og = gpu.observations().unwrap().into_owned();
+        if oc != og {
+            let i = (0..oc.len()).find(|&i| oc[i] != og[i]).unwrap();
+            let e = i / OBS_BYTES;
+            let views: Vec<MazeView> = bytemuck::pod_collect_to_vec(&sc);
+            let _ = views;
+            panic!(
+                "step {t}: observation byte {i} (env {e}, frame {}, pixel {}) differs: cpu {} gpu {}",
+                (i % OBS_BYTES) / 1764,
+                i % 1764,
+                oc[i],
+                og[i]
+            );
+        }
+        let vc = cpu.step_view().unwrap();
+        let (rc, tc, uc) = (
+            vc.rewards.to_vec(),
+            vc.terminated.to_vec(),
+            vc.truncated.to_vec(),
+        );
+        let vg = gpu.step_view().unwrap();
+        assert_eq!(
+            rc.iter().map(|r| r.to_bits()).collect::<Vec<_>>(),
+            vg.rewards.iter().map(|r| r.to_bits()).collect::<Vec<_>>(),
+            "step {t}: rewards"
+        );
+        assert_eq!(tc, vg.terminated.to_vec(), "step {t}: terminated");
+        assert_eq!(uc, vg.truncated.to_vec(), "step {t}: truncated");
+        // Final observations of the envs that just finished (a few per step: reads cost).
+        for e in (0..n).filter(|&e| tc[e] != 0 || uc[e] != 0).take(2) {
+            assert_eq!(
+                cpu.final_observation(e).unwrap(),
+                gpu.final_observation(e).unwrap(),
+                "step {t}: final observation of env {e}"
+            );
+            finals_checked += 1;
+        }
+        if t % 50 == 0 || t == steps {
+            let fc = cpu.take_finished().unwrap();
+            let fg = gpu.take_finished().unwrap();
+            assert_eq!(fc, fg, "step {t}: finished-episode summaries");
+            episodes += fc.len();
+            successes += fc.iter().filter(|s| s.success()).count();
+        }
+    }
+    if episodes > 0 {
+        assert!(finals_checked > 0);
+    }
+    (episodes, successes)
+}
+
+#[test]
+fn wgsl_equals_cpu_twin_small() {
+    let cfg = EnvConfig {
+        task: "dense".into(),
+        noise: true,
+        timeout_tics: Some(200),
+        ..EnvConfig::default()
+    };
+    let (eps, _) = compare(&cfg, 64, 120, 7);
+    assert!(eps > 0);
+}
