@@ -152,6 +152,13 @@ fn cast_column(px: i32, py: i32, rdx: i32, rdy: i32, sp: Sprite, cc: i32) -> Col
     return col;
 }
 
+// Shaded wall texel of source row r (a row inside the column's wall slice).
+fn wall_texel(col: Column, r: u32) -> u32 {
+    let v16 = ((CEILING - VIEW_Z) << 16u) + (((2 * i32(r) + 1 - 120) * col.iscale) >> 1u);
+    let v = u32(clamp(v16 >> 16u, 0, i32(TEX_H) - 1));
+    return (tex_texel(col.slot, col.u * TEX_H + v) * col.light) >> 8u;
+}
+
 // Grey of source row r in column col (the 160x120 frame's pixel).
 fn sample(col: Column, sp: Sprite, r: u32) -> u32 {
     let rc = i32(r * 256u + 128u);
@@ -165,9 +172,41 @@ fn sample(col: Column, sp: Sprite, r: u32) -> u32 {
     if rc < col.top || rc >= col.bot {
         return world[OFF_FC + r];
     }
-    let v16 = ((CEILING - VIEW_Z) << 16u) + (((2 * i32(r) + 1 - 120) * col.iscale) >> 1u);
-    let v = u32(clamp(v16 >> 16u, 0, i32(TEX_H) - 1));
-    return (tex_texel(col.slot, col.u * TEX_H + v) * col.light) >> 8u;
+    return wall_texel(col, r);
+}
+
+// The first source row whose centre is at or below y (1/256 pixel), in 0..=120.
+fn ceil_row(y: i32) -> u32 {
+    return u32(clamp((y - 128 + 255) >> 8u, 0, 120));
+}
+
+// Vertical bilinear sums of one source column for the 42 output rows: ceiling and floor runs
+// from the filtered table, the pure wall run from two wall texels, the rest from sample().
+fn filter_column(col: Column, sp: Sprite, acc: ptr<function, array<u32, 42>>) {
+    let rt = ceil_row(col.top);
+    let rb = ceil_row(col.bot);
+    var oy_a = world[OFF_GE + max(rt, 1u) - 1u];
+    var oy_b = world[OFF_GE + rb];
+    var lo = clamp(world[OFF_GE + rt], oy_a, oy_b);
+    var hi = clamp(world[OFF_GE + max(rb, 1u) - 1u], lo, oy_b);
+    if col.spr {
+        oy_a = 0u;
+        oy_b = FRAME_W;
+        lo = 0u;
+        hi = 0u;
+    }
+    for (var oy = 0u; oy < FRAME_W; oy++) {
+        let rb = OFF_ROWS + 4u * oy;
+        if oy < oy_a || oy >= oy_b {
+            (*acc)[oy] = world[rb + 3u];
+        } else if oy >= lo && oy < hi {
+            let r0 = world[rb];
+            (*acc)[oy] = world[rb + 1u] * wall_texel(col, r0) + world[rb + 2u] * wall_texel(col, r0 + 1u);
+        } else {
+            let r0 = world[rb];
+            (*acc)[oy] = world[rb + 1u] * sample(col, sp, r0) + world[rb + 2u] * sample(col, sp, r0 + 1u);
+        }
+    }
 }
 
 // The goal sprite's screen box for a camera at world (x, y) looking along (sn, cs).
@@ -204,28 +243,24 @@ fn render_ox(x: i32, y: i32, h: u32, ox: u32, out: ptr<function, array<u32, 42>>
     let py = (params.origin_y - y) >> 11u;
     let sp = project_sprite(x, y, sn, cs);
     let cb = OFF_COLS + 8u * ox;
-    var acc: array<array<u32, 42>, 2>;
+    var acc0: array<u32, 42>;
+    var acc1: array<u32, 42>;
     for (var k = 0u; k < 2u; k++) {
         let camx = bitcast<i32>(world[cb + k]);
         let cc = bitcast<i32>(world[cb + 4u + k]);
         let rdx = cs + ((sn * camx) >> 14u);
         let rdy = -sn + ((cs * camx) >> 14u);
         let col = cast_column(px, py, rdx, rdy, sp, cc);
-        for (var oy = 0u; oy < FRAME_W; oy++) {
-            let rb = OFF_ROWS + 4u * oy;
-            let r0 = world[rb];
-            let rc0 = i32(r0 * 256u + 128u);
-            if !col.spr && (rc0 + 256 < col.top || rc0 >= col.bot) {
-                acc[k][oy] = world[rb + 3u];
-            } else {
-                acc[k][oy] = world[rb + 1u] * sample(col, sp, r0) + world[rb + 2u] * sample(col, sp, r0 + 1u);
-            }
+        if k == 0u {
+            filter_column(col, sp, &acc0);
+        } else {
+            filter_column(col, sp, &acc1);
         }
     }
     let wx0 = world[cb + 2u];
     let wx1 = world[cb + 3u];
     for (var oy = 0u; oy < FRAME_W; oy++) {
-        (*out)[oy] = (wx0 * acc[0][oy] + wx1 * acc[1][oy] + (1u << 21u)) >> 22u;
+        (*out)[oy] = (wx0 * acc0[oy] + wx1 * acc1[oy] + (1u << 21u)) >> 22u;
     }
 }
 
@@ -269,7 +304,8 @@ fn render_main(
         var col_a: array<u32, 42>;
         if v.nviews > 0u {
             render_ox(v.bx, v.by, v.bh, ox, &col);
-            if v.nviews > 1u {
+            // View A equals view B when the last tic moved nothing: its frame is the same.
+            if v.nviews > 1u && (v.ax != v.bx || v.ay != v.by || v.ah != v.bh) {
                 render_ox(v.ax, v.ay, v.ah, ox, &col_a);
                 for (var oy = 0u; oy < FRAME_W; oy++) {
                     col[oy] = max(col[oy], col_a[oy]);

@@ -4,5 +4,6 @@
 
 mod common;
 mod layout;
+mod maze;
 mod maze_equiv;
 mod rng;

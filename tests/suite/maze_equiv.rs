@@ -105,3 +105,102 @@ fn wgsl_equals_cpu_twin_small() {
     let (eps, _) = compare(&cfg, 64, 120, 7);
     assert!(eps > 0);
 }
+
+#[test]
+fn maze_structs_match_the_wgsl_layouts() {
+    use gpucur::env::maze::MazeParams;
+    use gpucur::env::maze::gpu::{render_source, step_source};
+    let step = step_source();
+    crate::assert_layout!(
+        MazeParams,
+        &step,
+        "MazeParams",
+        [
+            num_envs,
+            seed,
+            repeat,
+            timeout,
+            no_reward,
+            noise,
+            living_penalty,
+            room_mask,
+            cols,
+            rows,
+            origin_x,
+            origin_y,
+            goal_x,
+            goal_y,
+            num_spots,
+            heading_lo,
+            heading_n,
+            has_heading,
+            off_cells,
+            off_spots,
+            off_tex,
+            ring_capacity,
+            _pad0,
+            _pad1
+        ]
+    );
+    crate::assert_layout!(
+        MazeState,
+        &step,
+        "MazeState",
+        [
+            x, y, mom_x, mom_y, heading, turn_held, tic, episode, length, ret, area, visited,
+            success, spot, _pad0, _pad1
+        ]
+    );
+    for src in [&step, &render_source()] {
+        crate::assert_layout!(
+            MazeView,
+            src,
+            "MazeView",
+            [
+                ax, ay, ah, bx, by, bh, nviews, spawn, sx, sy, sh, key_frame, key_spawn, _pad0,
+                _pad1, _pad2
+            ]
+        );
+    }
+    // The ring's items start after a 16-byte header.
+    let (_, members) = crate::common::wgsl_struct(&step, "Ring");
+    assert_eq!(members.last().unwrap(), &("items".to_string(), 16));
+}
+
+#[test]
+fn encode_step_refuses_to_overflow_the_summary_ring() {
+    let ctx = crate::common::gpu();
+    let cfg = EnvConfig {
+        timeout_tics: Some(4),
+        ..EnvConfig::default()
+    };
+    let mut env = MazeEnv::new(&cfg, &Backend::Wgpu(ctx.clone()), 8).unwrap();
+    env.reset(0).unwrap();
+    let acts = ctx.storage_init("acts", bytemuck::cast_slice(&[1u32; 8]));
+    let cap = env.as_device().unwrap().summary_capacity_steps();
+    for _ in 0..cap {
+        let dev = env.as_device().unwrap();
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        dev.encode_step(&mut enc, acts.as_entire_buffer_binding())
+            .unwrap();
+        ctx.queue.submit([enc.finish()]);
+    }
+    let dev = env.as_device().unwrap();
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    let e = dev
+        .encode_step(&mut enc, acts.as_entire_buffer_binding())
+        .unwrap_err();
+    assert!(e.to_string().contains("take_finished"), "{e}");
+    // Every step ended every episode (4-tic limit): 64 steps x 8 envs summaries.
+    let done = env.take_finished().unwrap();
+    assert_eq!(done.len(), cap as usize * 8);
+    assert!(
+        done.windows(2)
+            .all(|w| (w[0].env, w[0].episode) < (w[1].env, w[1].episode))
+    );
+    // Host steps drain the ring by themselves.
+    for _ in 0..(cap + 10) {
+        env.step(&[0; 8]).unwrap();
+    }
+    assert_eq!(env.take_finished().unwrap().len(), (cap as usize + 10) * 8);
+}

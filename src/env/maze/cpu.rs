@@ -476,6 +476,14 @@ fn cast_column(wd: World, px: i32, py: i32, rdx: i32, rdy: i32, sp: Sprite, cc: 
     }
 }
 
+/// Shaded wall texel of source row `r` (a row inside the column's wall slice).
+#[inline(always)]
+fn wall_texel(wd: World, col: &Column, r: u32) -> u32 {
+    let v16 = ((CEILING - VIEW_Z) << 16) + (((2 * r as i32 + 1 - 120) * col.iscale) >> 1);
+    let v = (v16 >> 16).clamp(0, TEX_H as i32 - 1) as u32;
+    (tex_texel(wd, col.slot, col.u * TEX_H as u32 + v) * col.light) >> 8
+}
+
 /// Grey of source row `r` in column `col` (the 160×120 frame's pixel).
 #[inline(always)]
 fn sample(wd: World, col: &Column, sp: &Sprite, r: u32) -> u32 {
@@ -490,9 +498,46 @@ fn sample(wd: World, col: &Column, sp: &Sprite, r: u32) -> u32 {
     if rc < col.top || rc >= col.bot {
         return wd.w[OFF_FC + r as usize];
     }
-    let v16 = ((CEILING - VIEW_Z) << 16) + (((2 * r as i32 + 1 - 120) * col.iscale) >> 1);
-    let v = (v16 >> 16).clamp(0, TEX_H as i32 - 1) as u32;
-    (tex_texel(wd, col.slot, col.u * TEX_H as u32 + v) * col.light) >> 8
+    wall_texel(wd, col, r)
+}
+
+/// The first source row whose centre is at or below `y` (1/256 pixel), in 0..=120.
+#[inline(always)]
+fn ceil_row(y: i32) -> u32 {
+    ((y - 128 + 255) >> 8).clamp(0, SRC_H as i32) as u32
+}
+
+/// Vertical bilinear sums of one source column for the 42 output rows: ceiling and floor
+/// runs from the filtered table, the pure wall run from two wall texels, the rest (wall
+/// edges, sprite) from [`sample`]. Every run gives what `sample` would.
+#[inline(always)]
+fn filter_column(wd: World, col: &Column, sp: &Sprite, acc: &mut [u32; FRAME]) {
+    let rt = ceil_row(col.top);
+    let rb = ceil_row(col.bot);
+    let mut oy_a = wd.w[OFF_GE + rt.max(1) as usize - 1];
+    let mut oy_b = wd.w[OFF_GE + rb as usize];
+    let mut lo = wd.w[OFF_GE + rt as usize].clamp(oy_a, oy_b);
+    let mut hi = wd.w[OFF_GE + rb.max(1) as usize - 1].clamp(lo, oy_b);
+    if col.spr {
+        oy_a = 0;
+        oy_b = FRAME as u32;
+        lo = 0;
+        hi = 0;
+    }
+    for oy in 0..FRAME as u32 {
+        let rb = OFF_ROWS + 4 * oy as usize;
+        if oy < oy_a || oy >= oy_b {
+            acc[oy as usize] = wd.w[rb + 3];
+        } else if oy >= lo && oy < hi {
+            let r0 = wd.w[rb];
+            acc[oy as usize] =
+                wd.w[rb + 1] * wall_texel(wd, col, r0) + wd.w[rb + 2] * wall_texel(wd, col, r0 + 1);
+        } else {
+            let r0 = wd.w[rb];
+            acc[oy as usize] =
+                wd.w[rb + 1] * sample(wd, col, sp, r0) + wd.w[rb + 2] * sample(wd, col, sp, r0 + 1);
+        }
+    }
 }
 
 /// The goal sprite's screen box for a camera at world (x, y) looking along fine angle
@@ -541,17 +586,7 @@ pub fn render_ox(wd: World, x: i32, y: i32, h: u32, ox: u32, out: &mut [u32; FRA
         let rdx = cs + ((sn * camx) >> 14);
         let rdy = -sn + ((cs * camx) >> 14);
         let col = cast_column(wd, px, py, rdx, rdy, sp, cc);
-        for (oy, a) in acc_k.iter_mut().enumerate() {
-            let rb = OFF_ROWS + 4 * oy;
-            let r0 = wd.w[rb];
-            let rc0 = (r0 * 256 + 128) as i32;
-            if !col.spr && (rc0 + 256 < col.top || rc0 >= col.bot) {
-                *a = wd.w[rb + 3];
-            } else {
-                *a = wd.w[rb + 1] * sample(wd, &col, &sp, r0)
-                    + wd.w[rb + 2] * sample(wd, &col, &sp, r0 + 1);
-            }
-        }
+        filter_column(wd, &col, &sp, acc_k);
     }
     let wx0 = wd.w[cb + 2];
     let wx1 = wd.w[cb + 3];
@@ -592,7 +627,8 @@ pub fn render_env(wd: World, v: &MazeView, obs: &mut [u8], final_obs: &mut [u8])
     for ox in 0..FRAME as u32 {
         if v.nviews > 0 {
             render_ox(wd, v.bx, v.by, v.bh, ox, &mut col);
-            if v.nviews > 1 {
+            // View A equals view B when the last tic moved nothing: its frame is the same.
+            if v.nviews > 1 && (v.ax != v.bx || v.ay != v.by || v.ah != v.bh) {
                 render_ox(wd, v.ax, v.ay, v.ah, ox, &mut col_a);
                 for oy in 0..FRAME {
                     col[oy] = col[oy].max(col_a[oy]);

@@ -29,9 +29,34 @@ pub fn shortest_path_to_goal(map: &MazeMap, x: f64, y: f64) -> Option<(f64, Vec<
             }
         }
     }
+    // A segment on a grid line between two blocked rows/columns touches no open square but
+    // runs through the blocked region: check the cells on both sides of such segments.
+    let along_blocked_line = |fixed: f64, lo: f64, hi: f64, vertical: bool| -> bool {
+        if fixed % 16.0 != 0.0 || hi <= lo {
+            return false;
+        }
+        let k = (fixed / 16.0) as i32;
+        let (a, b) = ((lo / 16.0).floor() as i32, (hi / 16.0).ceil() as i32);
+        (a..b).any(|j| {
+            let (s0, s1) = (j as f64 * 16.0, j as f64 * 16.0 + 16.0);
+            if s1.min(hi) - s0.max(lo) <= 0.0 {
+                return false;
+            }
+            if vertical {
+                blocked(k - 1, j) && blocked(k, j)
+            } else {
+                blocked(j, k - 1) && blocked(j, k)
+            }
+        })
+    };
     let visible = |p: (f64, f64), q: (f64, f64)| -> bool {
         let (minx, maxx) = (p.0.min(q.0), p.0.max(q.0));
         let (miny, maxy) = (p.1.min(q.1), p.1.max(q.1));
+        if (p.0 == q.0 && along_blocked_line(p.0, miny, maxy, true))
+            || (p.1 == q.1 && along_blocked_line(p.1, minx, maxx, false))
+        {
+            return false;
+        }
         walls.iter().all(|&(wx, wy)| {
             // Open square versus the segment's closed bounding box.
             if wx >= maxx || wx + 16.0 <= minx || wy >= maxy || wy + 16.0 <= miny {

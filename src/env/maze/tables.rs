@@ -63,8 +63,13 @@ pub const OFF_ROWS: usize = OFF_COLS + 8 * FRAME;
 pub const OFF_FC: usize = OFF_ROWS + 4 * FRAME;
 /// Light multiplier (0..=255) per 16-unit distance bucket.
 pub const OFF_LIGHT: usize = OFF_FC + SRC_H as usize;
+/// `GE[row]` for row 0..=121: the first output row whose first tap `r0 >= row` (42 if
+/// none). Splits a column into ceiling / mixed / pure wall / mixed / floor runs.
+pub const OFF_GE: usize = OFF_LIGHT + LIGHT_N;
+/// Entries of the `GE` table.
+pub const GE_N: usize = SRC_H as usize + 2;
 /// Goal sprite texels, column-major (`su * SPR_H + sv`), 4 per word; 0 = transparent.
-pub const OFF_SPRITE: usize = OFF_LIGHT + LIGHT_N;
+pub const OFF_SPRITE: usize = OFF_GE + GE_N;
 /// End of the fixed tables; the map's cells start here.
 pub const FIXED_WORDS: usize = OFF_SPRITE + SPR_W * SPR_H / 4;
 /// Words per texture (64×128 texels, column-major, 4 per word).
@@ -100,6 +105,7 @@ pub fn wgsl_consts() -> String {
     s += &c("OFF_ROWS", OFF_ROWS);
     s += &c("OFF_FC", OFF_FC);
     s += &c("OFF_LIGHT", OFF_LIGHT);
+    s += &c("OFF_GE", OFF_GE);
     s += &c("OFF_SPRITE", OFF_SPRITE);
     s += &c("TEX_WORDS", TEX_WORDS);
     s += &c("SPOT_WORDS", SPOT_WORDS);
@@ -413,6 +419,10 @@ pub fn build_world(map: &MazeMap, spot_idx: &[usize]) -> (Vec<u32>, WorldLayout)
     }
     for i in 0..LIGHT_N {
         w.push(light(i as f64 * 16.0));
+    }
+    let row_taps = taps(SRC_H, FRAME as u32);
+    for row in 0..GE_N as u32 {
+        w.push(row_taps.iter().position(|t| t.0 >= row).unwrap_or(FRAME) as u32);
     }
     debug_assert_eq!(w.len(), OFF_SPRITE);
     let mut spr = Vec::with_capacity(SPR_W * SPR_H);
