@@ -94,16 +94,74 @@ pub fn compare(cfg: &EnvConfig, n: usize, steps: usize, seed: u32) -> (usize, us
     (episodes, successes)
 }
 
+// Sizes: lavapipe runs the WGSL path at roughly 4-5k env-steps/s on CI's 2 cores, so the
+// full-batch runs are 1024 envs x 100 steps per task (short time limits make every env finish
+// and restart episodes), plus one long run of 64 envs x 2100 steps at the default limit.
+
 #[test]
-fn wgsl_equals_cpu_twin_small() {
+fn wgsl_equals_cpu_twin_dense_with_noise_1024_envs() {
     let cfg = EnvConfig {
         task: "dense".into(),
         noise: true,
         timeout_tics: Some(200),
         ..EnvConfig::default()
     };
-    let (eps, _) = compare(&cfg, 64, 120, 7);
-    assert!(eps > 0);
+    let (eps, wins) = compare(&cfg, 1024, 100, 11);
+    assert!(eps >= 1024 && wins > 0, "{eps} episodes, {wins} successes");
+}
+
+#[test]
+fn wgsl_equals_cpu_twin_sparse_1024_envs() {
+    let cfg = EnvConfig {
+        task: "sparse".into(),
+        timeout_tics: Some(200),
+        living_penalty: -0.0001,
+        ..EnvConfig::default()
+    };
+    let (eps, _) = compare(&cfg, 1024, 100, 12);
+    assert!(eps >= 1024, "{eps} episodes");
+}
+
+#[test]
+fn wgsl_equals_cpu_twin_very_sparse_no_reward_1024_envs() {
+    let cfg = EnvConfig {
+        task: "very-sparse".into(),
+        timeout_tics: Some(200),
+        no_reward: true,
+        ..EnvConfig::default()
+    };
+    let (eps, wins) = compare(&cfg, 1024, 100, 13);
+    assert!(eps >= 1024 && wins == 0, "{eps} episodes, {wins} successes");
+}
+
+#[test]
+fn wgsl_equals_cpu_twin_pretrain_repeat_3_and_repeat_1() {
+    for (repeat, steps) in [(3, 100), (1, 120)] {
+        let cfg = EnvConfig {
+            task: "dense".into(),
+            map: "pretrain".into(),
+            action_repeat: Some(repeat),
+            timeout_tics: Some(if repeat == 1 { 100 } else { 150 }),
+            noise: repeat == 1,
+            ..EnvConfig::default()
+        };
+        let (eps, _) = compare(&cfg, 256, steps, 14);
+        assert!(eps >= 256, "{eps} episodes");
+    }
+}
+
+#[test]
+fn wgsl_equals_cpu_twin_2100_steps_default_time_limit() {
+    let cfg = EnvConfig {
+        task: "dense".into(),
+        noise: true,
+        ..EnvConfig::default()
+    };
+    let (eps, wins) = compare(&cfg, 64, 2100, 15);
+    assert!(
+        eps >= 4 * 64 - 1 && wins > 0,
+        "{eps} episodes, {wins} successes"
+    );
 }
 
 #[test]
