@@ -21,8 +21,8 @@ struct Column {
     top: i32,
     bot: i32,
     iscale: i32,
-    u: u32,
-    slot: u32,
+    v0: i32,
+    texcol: u32,
     light: u32,
     spr: bool,
     su: u32,
@@ -39,10 +39,6 @@ struct Sprite {
 
 fn byte_at(b: u32) -> u32 {
     return (world[b >> 2u] >> ((b & 3u) * 8u)) & 255u;
-}
-
-fn tex_texel(slot: u32, idx: u32) -> u32 {
-    return byte_at((params.off_tex + slot * TEX_WORDS) * 4u + idx);
 }
 
 fn sprite_texel(idx: u32) -> u32 {
@@ -144,8 +140,8 @@ fn cast_column(px: i32, py: i32, rdx: i32, rdy: i32, sp: Sprite, cc: i32) -> Col
     col.top = CENTER_Y * 256 - (CEILING - VIEW_Z) * scale;
     col.bot = CENTER_Y * 256 + VIEW_Z * scale;
     col.iscale = i32((perp * 64u) / 3u);
-    col.u = u;
-    col.slot = slot;
+    col.v0 = ((CEILING - VIEW_Z) << 16u) + ((-119 * i32((perp * 64u) / 3u)) >> 1u);
+    col.texcol = (params.off_tex + slot * TEX_WORDS) * 4u + u * TEX_H;
     col.light = light;
     col.spr = spr;
     col.su = su;
@@ -154,9 +150,9 @@ fn cast_column(px: i32, py: i32, rdx: i32, rdy: i32, sp: Sprite, cc: i32) -> Col
 
 // Shaded wall texel of source row r (a row inside the column's wall slice).
 fn wall_texel(col: Column, r: u32) -> u32 {
-    let v16 = ((CEILING - VIEW_Z) << 16u) + (((2 * i32(r) + 1 - 120) * col.iscale) >> 1u);
+    let v16 = col.v0 + i32(r) * col.iscale;
     let v = u32(clamp(v16 >> 16u, 0, i32(TEX_H) - 1));
-    return (tex_texel(col.slot, col.u * TEX_H + v) * col.light) >> 8u;
+    return (byte_at(col.texcol + v) * col.light) >> 8u;
 }
 
 // Grey of source row r in column col (the 160x120 frame's pixel).
@@ -234,14 +230,35 @@ fn project_sprite(x: i32, y: i32, sn: i32, cs: i32) -> Sprite {
     return sp;
 }
 
-// Output column ox (42 pixels) seen from world (x, y) with heading h.
-fn render_ox(x: i32, y: i32, h: u32, ox: u32, out: ptr<function, array<u32, 42>>) {
+// A view set up once per frame: camera in local 1/32 units, sine, cosine, goal sprite.
+struct Camera {
+    px: i32,
+    py: i32,
+    sn: i32,
+    cs: i32,
+    sp: Sprite,
+}
+
+fn camera(x: i32, y: i32, h: u32) -> Camera {
     let fa = h >> 19u;
     let sn = sin14(fa);
     let cs = cos14(fa);
-    let px = (x - params.origin_x) >> 11u;
-    let py = (params.origin_y - y) >> 11u;
-    let sp = project_sprite(x, y, sn, cs);
+    var cam: Camera;
+    cam.px = (x - params.origin_x) >> 11u;
+    cam.py = (params.origin_y - y) >> 11u;
+    cam.sn = sn;
+    cam.cs = cs;
+    cam.sp = project_sprite(x, y, sn, cs);
+    return cam;
+}
+
+// Output column ox (42 pixels) of the frame seen by cam.
+fn render_ox(cam: Camera, ox: u32, out: ptr<function, array<u32, 42>>) {
+    let px = cam.px;
+    let py = cam.py;
+    let sn = cam.sn;
+    let cs = cam.cs;
+    let sp = cam.sp;
     let cb = OFF_COLS + 8u * ox;
     var acc0: array<u32, 42>;
     var acc1: array<u32, 42>;
@@ -303,10 +320,10 @@ fn render_main(
         var col: array<u32, 42>;
         var col_a: array<u32, 42>;
         if v.nviews > 0u {
-            render_ox(v.bx, v.by, v.bh, ox, &col);
+            render_ox(camera(v.bx, v.by, v.bh), ox, &col);
             // View A equals view B when the last tic moved nothing: its frame is the same.
             if v.nviews > 1u && (v.ax != v.bx || v.ay != v.by || v.ah != v.bh) {
-                render_ox(v.ax, v.ay, v.ah, ox, &col_a);
+                render_ox(camera(v.ax, v.ay, v.ah), ox, &col_a);
                 for (var oy = 0u; oy < FRAME_W; oy++) {
                     col[oy] = max(col[oy], col_a[oy]);
                 }
@@ -316,7 +333,7 @@ fn render_main(
             }
         }
         if v.spawn != 0u {
-            render_ox(v.sx, v.sy, v.sh, ox, &col);
+            render_ox(camera(v.sx, v.sy, v.sh), ox, &col);
             for (var oy = 0u; oy < FRAME_W; oy++) {
                 spawn_px[oy * FRAME_W + ox] = col[oy];
             }

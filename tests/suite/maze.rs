@@ -836,8 +836,9 @@ fn frames_at(env: &MazeEnv, x: f64, y: f64, deg: f64) -> (Vec<u8>, Vec<u8>) {
     let h = gpucur::env::maze::map::degrees_to_bam(deg);
     let mut small = vec![0u8; FB];
     let mut col = [0u32; FRAME];
+    let cam = cpu::camera(wd, xf, yf, h);
     for ox in 0..FRAME as u32 {
-        cpu::render_ox(wd, xf, yf, h, ox, &mut col);
+        cpu::render_ox(wd, &cam, ox, &mut col);
         for oy in 0..FRAME {
             small[oy * FRAME + ox as usize] = col[oy] as u8;
         }

@@ -337,12 +337,6 @@ pub fn reset_env(wd: World, e: u32, s: &mut MazeState, v: &mut MazeView) {
 
 // ---- render.wgsl ------------------------------------------------------------------------
 
-/// Texel `idx` of texture slot `slot` (bytes, column-major 64×128).
-#[inline(always)]
-fn tex_texel(wd: World, slot: u32, idx: u32) -> u32 {
-    wd.b[((wd.p.off_tex + slot * TEX_WORDS as u32) * 4 + idx) as usize] as u32
-}
-
 #[inline(always)]
 fn sprite_texel(wd: World, idx: u32) -> u32 {
     wd.b[OFF_SPRITE * 4 + idx as usize] as u32
@@ -354,8 +348,11 @@ struct Column {
     top: i32,
     bot: i32,
     iscale: i32,
-    u: u32,
-    slot: u32,
+    /// `v16` of source row 0: `(87 << 16) + ((-119 * iscale) >> 1)`, so that row r's
+    /// `v16 = v0 + r * iscale` (equal to `(87 << 16) + (((2r + 1 - 120) * iscale) >> 1)`).
+    v0: i32,
+    /// Byte offset of the hit texture column in the world buffer.
+    texcol: u32,
     light: u32,
     spr: bool,
     su: u32,
@@ -468,8 +465,8 @@ fn cast_column(wd: World, px: i32, py: i32, rdx: i32, rdy: i32, sp: Sprite, cc: 
         top: CENTER_Y * 256 - (CEILING - VIEW_Z) * scale,
         bot: CENTER_Y * 256 + VIEW_Z * scale,
         iscale: ((perp * 64) / 3) as i32,
-        u,
-        slot,
+        v0: ((CEILING - VIEW_Z) << 16) + ((-119 * ((perp * 64) / 3) as i32) >> 1),
+        texcol: (wd.p.off_tex + slot * TEX_WORDS as u32) * 4 + u * TEX_H as u32,
         light,
         spr,
         su,
@@ -479,9 +476,9 @@ fn cast_column(wd: World, px: i32, py: i32, rdx: i32, rdy: i32, sp: Sprite, cc: 
 /// Shaded wall texel of source row `r` (a row inside the column's wall slice).
 #[inline(always)]
 fn wall_texel(wd: World, col: &Column, r: u32) -> u32 {
-    let v16 = ((CEILING - VIEW_Z) << 16) + (((2 * r as i32 + 1 - 120) * col.iscale) >> 1);
+    let v16 = col.v0 + r as i32 * col.iscale;
     let v = (v16 >> 16).clamp(0, TEX_H as i32 - 1) as u32;
-    (tex_texel(wd, col.slot, col.u * TEX_H as u32 + v) * col.light) >> 8
+    (wd.b[(col.texcol + v) as usize] as u32 * col.light) >> 8
 }
 
 /// Grey of source row `r` in column `col` (the 160×120 frame's pixel).
@@ -568,16 +565,37 @@ fn project_sprite(wd: World, x: i32, y: i32, sn: i32, cs: i32) -> Sprite {
     sp
 }
 
-/// Output column `ox` (42 pixels) of the 42×42 frame seen from world (x, y) with heading
-/// `h`: two rays (its two bilinear source columns), 42×2 source rows each, OpenCV-style
-/// integer bilinear (11-bit weights, one rounding at the end).
-pub fn render_ox(wd: World, x: i32, y: i32, h: u32, ox: u32, out: &mut [u32; FRAME]) {
+/// A view set up once per frame: camera in local 1/32 units, its fine-angle sine and
+/// cosine, and the goal sprite's projection.
+#[derive(Clone, Copy)]
+pub struct Camera {
+    px: i32,
+    py: i32,
+    sn: i32,
+    cs: i32,
+    sp: Sprite,
+}
+
+/// Set up the view from world (x, y) with heading `h`.
+#[inline(always)]
+pub fn camera(wd: World, x: i32, y: i32, h: u32) -> Camera {
     let fa = h >> 19;
     let sn = sin14(wd, fa);
     let cs = cos14(wd, fa);
-    let px = (x - wd.p.origin_x) >> 11;
-    let py = (wd.p.origin_y - y) >> 11;
-    let sp = project_sprite(wd, x, y, sn, cs);
+    Camera {
+        px: (x - wd.p.origin_x) >> 11,
+        py: (wd.p.origin_y - y) >> 11,
+        sn,
+        cs,
+        sp: project_sprite(wd, x, y, sn, cs),
+    }
+}
+
+/// Output column `ox` (42 pixels) of the 42×42 frame seen by `cam`: two rays (its two
+/// bilinear source columns), 42×2 source rows each, OpenCV-style integer bilinear (11-bit
+/// weights, one rounding at the end).
+pub fn render_ox(wd: World, cam: &Camera, ox: u32, out: &mut [u32; FRAME]) {
+    let (px, py, sn, cs, sp) = (cam.px, cam.py, cam.sn, cam.cs, cam.sp);
     let cb = OFF_COLS + 8 * ox as usize;
     let mut acc = [[0u32; FRAME]; 2];
     for (k, acc_k) in acc.iter_mut().enumerate() {
@@ -624,12 +642,15 @@ pub fn render_env(wd: World, v: &MazeView, obs: &mut [u8], final_obs: &mut [u8])
     let mut spawn_px = [0u32; FRAME * FRAME];
     let mut col = [0u32; FRAME];
     let mut col_a = [0u32; FRAME];
+    let cam_b = camera(wd, v.bx, v.by, v.bh);
+    let cam_a = camera(wd, v.ax, v.ay, v.ah);
+    let cam_s = camera(wd, v.sx, v.sy, v.sh);
     for ox in 0..FRAME as u32 {
         if v.nviews > 0 {
-            render_ox(wd, v.bx, v.by, v.bh, ox, &mut col);
+            render_ox(wd, &cam_b, ox, &mut col);
             // View A equals view B when the last tic moved nothing: its frame is the same.
             if v.nviews > 1 && (v.ax != v.bx || v.ay != v.by || v.ah != v.bh) {
-                render_ox(wd, v.ax, v.ay, v.ah, ox, &mut col_a);
+                render_ox(wd, &cam_a, ox, &mut col_a);
                 for oy in 0..FRAME {
                     col[oy] = col[oy].max(col_a[oy]);
                 }
@@ -639,7 +660,7 @@ pub fn render_env(wd: World, v: &MazeView, obs: &mut [u8], final_obs: &mut [u8])
             }
         }
         if v.spawn != 0 {
-            render_ox(wd, v.sx, v.sy, v.sh, ox, &mut col);
+            render_ox(wd, &cam_s, ox, &mut col);
             for oy in 0..FRAME {
                 spawn_px[oy * FRAME + ox as usize] = col[oy];
             }

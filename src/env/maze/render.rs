@@ -1,4 +1,5 @@
-//! `gpucur render --env maze`: one episode of env 0 under random actions, drawn as a PNG a
+//! `gpucur render --env maze`: one episode of env 0 under random actions (held for 6 steps
+//! each, half of them forward), drawn as a PNG a
 //! person can look at: the 160×120 source frame at the start (×2), a grid of 42×42 agent
 //! frames (×3, the newest frame of every few steps), and a top-down map (8 px per cell) with
 //! the areas coloured (rooms saturated, corridors pale), the spawn (green), the goal (yellow),
@@ -159,11 +160,11 @@ pub fn area_colour(map: &MazeMap, i: usize) -> [u8; 3] {
 }
 
 /// Pixels per map unit on the top-down map.
-const MAP_SCALE: f64 = 0.5;
+const MAP_SCALE: f64 = 0.75;
 
 /// The top-down map of `map` with `trail` (world units) drawn on it.
 pub fn top_down(map: &MazeMap, trail: &[(f64, f64)]) -> Canvas {
-    let cell = (16.0 * MAP_SCALE) as usize;
+    let cell = (16.0 * MAP_SCALE).round() as usize;
     let mut cv = Canvas::new(map.cols * cell, map.rows * cell, [30, 30, 34]);
     for r in 0..map.rows {
         for c in 0..map.cols {
@@ -247,7 +248,9 @@ pub fn render_episode(
     let max_frames = 48usize;
     let every = steps.div_ceil(max_frames - 1).max(1);
     for t in 0..steps {
-        let a = rng_below(rng_key(seed ^ 0x5eed_a11, 0, t as u32, 0), 0, 4);
+        // Random actions held for 6 steps each, half of them forward, so the walk goes places.
+        let r = rng_below(rng_key(seed ^ 0x5eed_a11, 0, (t / 6) as u32, 0), 0, 6);
+        let a = if r < 3 { cpu::FORWARD } else { r - 2 };
         env.step(&[a])?;
         let info = env.infos()?[0].clone();
         let done = {
