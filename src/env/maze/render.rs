@@ -244,7 +244,6 @@ pub fn render_episode(
     const FB: usize = FRAME * FRAME;
     let mut frames: Vec<Vec<u8>> = vec![env.observations()?[3 * FB..OBS_BYTES].to_vec()];
     let mut trail = vec![(first.x, first.y)];
-    let mut ended = Vec::new();
     let max_frames = 48usize;
     let every = steps.div_ceil(max_frames - 1).max(1);
     for t in 0..steps {
@@ -258,7 +257,6 @@ pub fn render_episode(
             sv.terminated[0] != 0 || sv.truncated[0] != 0
         };
         if done {
-            ended.extend(env.take_finished()?);
             // Draw the trajectory of the first episode only.
             break;
         }
@@ -301,6 +299,5 @@ pub fn render_episode(
         );
     }
     cv.save(out)?;
-    let _ = ended;
     Ok(())
 }
