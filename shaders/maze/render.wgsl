@@ -191,17 +191,40 @@ fn filter_column(col: Column, sp: Sprite, acc: ptr<function, array<u32, 42>>) {
         lo = 0u;
         hi = 0u;
     }
-    for (var oy = 0u; oy < FRAME_W; oy++) {
+    var oy = 0u;
+    // Ceiling run.
+    while oy < oy_a {
+        (*acc)[oy] = world[OFF_ROWS + 4u * oy + 3u];
+        oy += 1u;
+    }
+    // Upper wall edge (and sprite columns).
+    while oy < lo {
         let rb = OFF_ROWS + 4u * oy;
-        if oy < oy_a || oy >= oy_b {
-            (*acc)[oy] = world[rb + 3u];
-        } else if oy >= lo && oy < hi {
-            let r0 = world[rb];
-            (*acc)[oy] = world[rb + 1u] * wall_texel(col, r0) + world[rb + 2u] * wall_texel(col, r0 + 1u);
-        } else {
-            let r0 = world[rb];
-            (*acc)[oy] = world[rb + 1u] * sample(col, sp, r0) + world[rb + 2u] * sample(col, sp, r0 + 1u);
-        }
+        let r0 = world[rb];
+        (*acc)[oy] = world[rb + 1u] * sample(col, sp, r0) + world[rb + 2u] * sample(col, sp, r0 + 1u);
+        oy += 1u;
+    }
+    // Pure wall run: both taps on the wall; v16 of row r0 + 1 is v16 of r0 plus iscale.
+    while oy < hi {
+        let rb = OFF_ROWS + 4u * oy;
+        let r0 = world[rb];
+        let v16 = col.v0 + i32(r0) * col.iscale;
+        let t0 = byte_at(col.texcol + u32(clamp(v16 >> 16u, 0, i32(TEX_H) - 1)));
+        let t1 = byte_at(col.texcol + u32(clamp((v16 + col.iscale) >> 16u, 0, i32(TEX_H) - 1)));
+        (*acc)[oy] = world[rb + 1u] * ((t0 * col.light) >> 8u) + world[rb + 2u] * ((t1 * col.light) >> 8u);
+        oy += 1u;
+    }
+    // Lower wall edge.
+    while oy < oy_b {
+        let rb = OFF_ROWS + 4u * oy;
+        let r0 = world[rb];
+        (*acc)[oy] = world[rb + 1u] * sample(col, sp, r0) + world[rb + 2u] * sample(col, sp, r0 + 1u);
+        oy += 1u;
+    }
+    // Floor run.
+    while oy < FRAME_W {
+        (*acc)[oy] = world[OFF_ROWS + 4u * oy + 3u];
+        oy += 1u;
     }
 }
 

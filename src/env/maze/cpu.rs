@@ -521,19 +521,44 @@ fn filter_column(wd: World, col: &Column, sp: &Sprite, acc: &mut [u32; FRAME]) {
         lo = 0;
         hi = 0;
     }
-    for oy in 0..FRAME as u32 {
-        let rb = OFF_ROWS + 4 * oy as usize;
-        if oy < oy_a || oy >= oy_b {
-            acc[oy as usize] = wd.w[rb + 3];
-        } else if oy >= lo && oy < hi {
-            let r0 = wd.w[rb];
-            acc[oy as usize] =
-                wd.w[rb + 1] * wall_texel(wd, col, r0) + wd.w[rb + 2] * wall_texel(wd, col, r0 + 1);
-        } else {
-            let r0 = wd.w[rb];
-            acc[oy as usize] =
-                wd.w[rb + 1] * sample(wd, col, sp, r0) + wd.w[rb + 2] * sample(wd, col, sp, r0 + 1);
-        }
+    let rows: &[u32; 4 * FRAME] = wd.w[OFF_ROWS..OFF_ROWS + 4 * FRAME].try_into().unwrap();
+    let (oy_a, lo, hi, oy_b) = (
+        (oy_a as usize).min(FRAME),
+        (lo as usize).min(FRAME),
+        (hi as usize).min(FRAME),
+        (oy_b as usize).min(FRAME),
+    );
+    // Ceiling run.
+    for oy in 0..oy_a {
+        acc[oy] = rows[4 * oy + 3];
+    }
+    // Upper wall edge (and sprite columns).
+    for oy in oy_a..lo {
+        let r0 = rows[4 * oy];
+        acc[oy] = rows[4 * oy + 1] * sample(wd, col, sp, r0)
+            + rows[4 * oy + 2] * sample(wd, col, sp, r0 + 1);
+    }
+    // Pure wall run: both taps on the wall; v16 of row r0 + 1 is v16 of r0 plus iscale.
+    let tc: &[u8; TEX_H] = wd.b[col.texcol as usize..col.texcol as usize + TEX_H]
+        .try_into()
+        .unwrap();
+    for oy in lo..hi {
+        let r0 = rows[4 * oy];
+        let v16 = col.v0 + r0 as i32 * col.iscale;
+        let t0 = tc[(v16 >> 16).clamp(0, TEX_H as i32 - 1) as usize] as u32;
+        let t1 = tc[((v16 + col.iscale) >> 16).clamp(0, TEX_H as i32 - 1) as usize] as u32;
+        acc[oy] =
+            rows[4 * oy + 1] * ((t0 * col.light) >> 8) + rows[4 * oy + 2] * ((t1 * col.light) >> 8);
+    }
+    // Lower wall edge.
+    for oy in hi.max(lo)..oy_b {
+        let r0 = rows[4 * oy];
+        acc[oy] = rows[4 * oy + 1] * sample(wd, col, sp, r0)
+            + rows[4 * oy + 2] * sample(wd, col, sp, r0 + 1);
+    }
+    // Floor run.
+    for oy in oy_b.max(oy_a)..FRAME {
+        acc[oy] = rows[4 * oy + 3];
     }
 }
 
