@@ -95,7 +95,7 @@ pub fn compare(cfg: &EnvConfig, n: usize, steps: usize, seed: u32) -> (usize, us
 }
 
 // Sizes: lavapipe runs the WGSL path at roughly 4-5k env-steps/s on CI's 2 cores, so the
-// full-batch runs are 1024 envs x 100 steps per task (short time limits make every env finish
+// full-batch runs are 1024 envs x 150 steps per task (short time limits make every env finish
 // and restart episodes), plus one long run of 64 envs x 2100 steps at the default limit.
 
 #[test]
@@ -106,8 +106,11 @@ fn wgsl_equals_cpu_twin_dense_with_noise_1024_envs() {
         timeout_tics: Some(200),
         ..EnvConfig::default()
     };
-    let (eps, wins) = compare(&cfg, 1024, 100, 11);
-    assert!(eps >= 1024 && wins > 0, "{eps} episodes, {wins} successes");
+    let (eps, wins) = compare(&cfg, 1024, 150, 11);
+    assert!(
+        eps >= 3 * 1024 && wins > 0,
+        "{eps} episodes, {wins} successes"
+    );
 }
 
 #[test]
@@ -118,8 +121,8 @@ fn wgsl_equals_cpu_twin_sparse_1024_envs() {
         living_penalty: -0.0001,
         ..EnvConfig::default()
     };
-    let (eps, _) = compare(&cfg, 1024, 100, 12);
-    assert!(eps >= 1024, "{eps} episodes");
+    let (eps, _) = compare(&cfg, 1024, 150, 12);
+    assert!(eps >= 3 * 1024, "{eps} episodes");
 }
 
 #[test]
@@ -130,8 +133,11 @@ fn wgsl_equals_cpu_twin_very_sparse_no_reward_1024_envs() {
         no_reward: true,
         ..EnvConfig::default()
     };
-    let (eps, wins) = compare(&cfg, 1024, 100, 13);
-    assert!(eps >= 1024 && wins == 0, "{eps} episodes, {wins} successes");
+    let (eps, wins) = compare(&cfg, 1024, 150, 13);
+    assert!(
+        eps >= 3 * 1024 && wins == 0,
+        "{eps} episodes, {wins} successes"
+    );
 }
 
 #[test]
