@@ -33,6 +33,8 @@ pub const WALL: u32 = 0xFFFF_FFFF;
 pub const RADIUS: i32 = 16;
 /// The goal is picked up when both |dx| and |dy| are below this (player 16 + item 20).
 pub const PICKUP: i32 = 36;
+/// Largest |world coordinate| in map units (16.16 fixed point in an `i32`, with room to spare).
+pub const MAX_COORD: i32 = 30000;
 /// Most spawn spots a map may define.
 pub const MAX_SPOTS: usize = 256;
 
@@ -213,6 +215,7 @@ impl MazeMap {
 
         let mut name: Option<String> = None;
         let mut origin: Option<(i32, i32)> = None;
+        let mut origin_line: Option<usize> = None;
         let mut cell_seen = false;
         let mut areas: Vec<Area> = Vec::new();
         let mut grid: Vec<(usize, &str)> = Vec::new();
@@ -289,6 +292,7 @@ impl MazeMap {
                         int(&toks[1], lno, "origin x")? as i32,
                         int(&toks[2], lno, "origin y")? as i32,
                     ));
+                    origin_line = Some(lno);
                 }
                 "cell" => {
                     want(2, "cell 16")?;
@@ -487,6 +491,25 @@ impl MazeMap {
                 gl,
                 1,
                 format!("the grid is {cols}x{rows} cells; at most {MAX_SIDE}x{MAX_SIDE}"),
+            ));
+        }
+        // 16.16 fixed point holds world coordinates up to ±32767 units.
+        let (x1, y1) = (
+            origin_x as i64 + (CELL as i64) * cols as i64,
+            origin_y as i64 - (CELL as i64) * rows as i64,
+        );
+        if origin_x.abs() > MAX_COORD
+            || origin_y.abs() > MAX_COORD
+            || x1 > MAX_COORD as i64
+            || y1 < -(MAX_COORD as i64)
+        {
+            let ol = origin_line.unwrap_or(1);
+            return Err(err(
+                ol,
+                1,
+                format!(
+                    "the map spans x {origin_x}..{x1}, y {y1}..{origin_y}: world coordinates must                      stay within ±{MAX_COORD} units (16.16 fixed point)"
+                ),
             ));
         }
         let mut cells = Vec::with_capacity(cols * rows);
