@@ -307,22 +307,23 @@ fn render_ox(cam: Camera, ox: u32, out: ptr<function, array<u32, 42>>) {
 // Pack pixels 4w..4w+4 of frame `which` (0 step, 1 spawn) into a word, with the noise
 // rectangle replaced by bytes of rng_u32(key, 16 + w) when noise is on.
 fn frame_word(which: u32, w: u32, key: u32) -> u32 {
-    let noise = rng_u32(key, 16u + w);
-    var out = 0u;
-    var j = 0u;
-    while j < 4u {
-        let p = 4u * w + j;
-        let x = p % FRAME_W;
-        let y = p / FRAME_W;
-        var v = frame_px[p];
-        if which != 0u {
-            v = spawn_px[p];
+    let p = 4u * w;
+    var out = frame_px[p] | (frame_px[p + 1u] << 8u) | (frame_px[p + 2u] << 16u) | (frame_px[p + 3u] << 24u);
+    if which != 0u {
+        out = spawn_px[p] | (spawn_px[p + 1u] << 8u) | (spawn_px[p + 2u] << 16u) | (spawn_px[p + 3u] << 24u);
+    }
+    if params.noise != 0u {
+        let noise = rng_u32(key, 16u + w);
+        var j = 0u;
+        while j < 4u {
+            let q = 4u * w + j;
+            let x = q % FRAME_W;
+            let y = q / FRAME_W;
+            if x >= NOISE_X0 && x < NOISE_X1 && y >= NOISE_Y0 && y < NOISE_Y1 {
+                out = (out & ~(255u << (8u * j))) | (noise & (255u << (8u * j)));
+            }
+            j += 1u;
         }
-        if params.noise != 0u && x >= NOISE_X0 && x < NOISE_X1 && y >= NOISE_Y0 && y < NOISE_Y1 {
-            v = (noise >> (8u * j)) & 255u;
-        }
-        out |= v << (8u * j);
-        j += 1u;
     }
     return out;
 }

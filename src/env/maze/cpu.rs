@@ -542,13 +542,15 @@ fn filter_column(wd: World, col: &Column, sp: &Sprite, acc: &mut [u32; FRAME]) {
     let tc: &[u8; TEX_H] = wd.b[col.texcol as usize..col.texcol as usize + TEX_H]
         .try_into()
         .unwrap();
-    for oy in lo..hi {
-        let r0 = rows[4 * oy];
+    for (a, row) in acc[lo..hi]
+        .iter_mut()
+        .zip(rows[4 * lo..4 * hi].chunks_exact(4))
+    {
+        let r0 = row[0];
         let v16 = col.v0 + r0 as i32 * col.iscale;
         let t0 = tc[(v16 >> 16).clamp(0, TEX_H as i32 - 1) as usize] as u32;
         let t1 = tc[((v16 + col.iscale) >> 16).clamp(0, TEX_H as i32 - 1) as usize] as u32;
-        acc[oy] =
-            rows[4 * oy + 1] * ((t0 * col.light) >> 8) + rows[4 * oy + 2] * ((t1 * col.light) >> 8);
+        *a = row[1] * ((t0 * col.light) >> 8) + row[2] * ((t1 * col.light) >> 8);
     }
     // Lower wall edge.
     for oy in hi.max(lo)..oy_b {
@@ -642,19 +644,20 @@ pub fn render_ox(wd: World, cam: &Camera, ox: u32, out: &mut [u32; FRAME]) {
 /// `rng_u32(key, 16 + w)` when noise is on.
 #[inline(always)]
 fn frame_word(wd: World, px: &[u32], w: u32, key: u32) -> u32 {
-    let noise = rng_u32(key, 16 + w);
-    let mut out = 0u32;
-    let mut j = 0u32;
-    while j < 4 {
-        let p = 4 * w + j;
-        let x = p % FRAME as u32;
-        let y = p / FRAME as u32;
-        let mut v = px[p as usize];
-        if wd.p.noise != 0 && x >= NOISE_X0 && x < NOISE_X1 && y >= NOISE_Y0 && y < NOISE_Y1 {
-            v = (noise >> (8 * j)) & 255;
+    let p = (4 * w) as usize;
+    let mut out = px[p] | (px[p + 1] << 8) | (px[p + 2] << 16) | (px[p + 3] << 24);
+    if wd.p.noise != 0 {
+        let noise = rng_u32(key, 16 + w);
+        let mut j = 0u32;
+        while j < 4 {
+            let q = 4 * w + j;
+            let x = q % FRAME as u32;
+            let y = q / FRAME as u32;
+            if x >= NOISE_X0 && x < NOISE_X1 && y >= NOISE_Y0 && y < NOISE_Y1 {
+                out = (out & !(255u32 << (8 * j))) | (noise & (255u32 << (8 * j)));
+            }
+            j += 1;
         }
-        out |= v << (8 * j);
-        j += 1;
     }
     out
 }
