@@ -82,12 +82,12 @@ fn cos14(fa: u32) -> i32 {
     return bitcast<i32>(world[OFF_SIN + fa + FINE / 4u]);
 }
 
-// The cell at (col, row), WALL outside the grid.
+// The cell at (col, row), WALL outside the grid (the world holds a one-cell wall border).
 fn cell_at(col: i32, row: i32) -> u32 {
-    if col < 0 || row < 0 || col >= i32(params.cols) || row >= i32(params.rows) {
+    if col < -1 || row < -1 || col > i32(params.cols) || row > i32(params.rows) {
         return WALL;
     }
-    return world[params.off_cells + u32(row) * params.cols + u32(col)];
+    return world[params.off_cells + u32(row + 1) * (params.cols + 2u) + u32(col + 1)];
 }
 
 // Spawn episode k of env e: spot and heading from rng_key(seed, e, k, 0).

@@ -78,18 +78,25 @@ fn cast_column(px: i32, py: i32, rdx: i32, rdy: i32, sp: Sprite, cc: i32) -> Col
     }
     var slot = cell_at(cx, cy) >> 8u;
     var side = 0u;
+    // Walk the bordered grid by index: the border is wall, so a ray from inside stops there.
+    let pw = i32(params.cols + 2u);
+    var idx = i32(params.off_cells) + (cy + 1) * pw + cx + 1;
+    let dix = stepx;
+    let diy = stepy * pw;
     var i = 0u;
     while i < MAX_RAY_STEPS {
         if tx <= ty {
             cx += stepx;
+            idx += dix;
             tx += dtx;
             side = 0u;
         } else {
             cy += stepy;
+            idx += diy;
             ty += dty;
             side = 1u;
         }
-        let c = cell_at(cx, cy);
+        let c = world[u32(idx)];
         if c == WALL {
             break;
         }

@@ -61,10 +61,10 @@ fn cos14(wd: World, fa: u32) -> i32 {
 /// The cell at (col, row), WALL outside the grid.
 #[inline(always)]
 pub fn cell_at(wd: World, col: i32, row: i32) -> u32 {
-    if col < 0 || row < 0 || col >= wd.p.cols as i32 || row >= wd.p.rows as i32 {
+    if col < -1 || row < -1 || col > wd.p.cols as i32 || row > wd.p.rows as i32 {
         return WALL;
     }
-    wd.w[(wd.p.off_cells + row as u32 * wd.p.cols + col as u32) as usize]
+    wd.w[(wd.p.off_cells + (row + 1) as u32 * (wd.p.cols + 2) + (col + 1) as u32) as usize]
 }
 
 /// Spawn episode `k` of env `e`: spot and heading from `rng_key(seed, e, k, 0)`.
@@ -403,18 +403,25 @@ fn cast_column(wd: World, px: i32, py: i32, rdx: i32, rdy: i32, sp: Sprite, cc: 
     }
     let mut slot = cell_at(wd, cx, cy) >> 8;
     let mut side = 0u32;
+    // Walk the bordered grid by index: the border is wall, so a ray from inside stops there.
+    let pw = (wd.p.cols + 2) as i32;
+    let mut idx = wd.p.off_cells as i32 + (cy + 1) * pw + cx + 1;
+    let dix = stepx;
+    let diy = stepy * pw;
     let mut i = 0u32;
     while i < MAX_RAY_STEPS {
         if tx <= ty {
             cx += stepx;
+            idx += dix;
             tx += dtx;
             side = 0;
         } else {
             cy += stepy;
+            idx += diy;
             ty += dty;
             side = 1;
         }
-        let c = cell_at(wd, cx, cy);
+        let c = wd.w[idx as usize];
         if c == WALL {
             break;
         }

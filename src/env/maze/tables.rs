@@ -80,7 +80,7 @@ pub const SPOT_WORDS: usize = 4;
 /// Where the variable parts of the world buffer start.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct WorldLayout {
-    /// The map's cells (`cols * rows` words).
+    /// The map's cells with a wall border (`(cols + 2) * (rows + 2)` words, row-major).
     pub off_cells: u32,
     /// The task's spots ([`SPOT_WORDS`] each).
     pub off_spots: u32,
@@ -447,13 +447,17 @@ pub fn build_world(map: &MazeMap, spot_idx: &[usize]) -> (Vec<u32>, WorldLayout)
             });
         area_slot.push(s as u32);
     }
+    // Cells with a one-cell wall border: (cols + 2) x (rows + 2), so a ray stops inside.
     let off_cells = w.len() as u32;
-    for &c in &map.cells {
-        w.push(if c == WALL {
-            WALL
-        } else {
-            c | area_slot[c as usize] << 8
-        });
+    for row in -1..=map.rows as i32 {
+        for col in -1..=map.cols as i32 {
+            let c = map.cell(col, row);
+            w.push(if c == WALL {
+                WALL
+            } else {
+                c | area_slot[c as usize] << 8
+            });
+        }
     }
     let off_spots = w.len() as u32;
     for &k in spot_idx {
