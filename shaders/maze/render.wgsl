@@ -1,4 +1,4 @@
-// Maze render: one workgroup of 64 threads per env. Column phase: thread ox < 42 casts the
+// Maze render: one workgroup of 48 threads per env. Column phase: thread ox < 42 casts the
 // two rays of its output column for each view (step frame = max of views A and B; spawn
 // frame of a new episode) into workgroup memory. Word phase: each thread packs words
 // (4 pixels), adds the noise distractor, shifts the stack, keeps the final observation of a
@@ -335,7 +335,8 @@ fn frame_word(which: u32, w: u32, key: u32) -> u32 {
     return out;
 }
 
-@compute @workgroup_size(64)
+// 48 = RENDER_WG in src/env/maze/gpu.rs.
+@compute @workgroup_size(48)
 fn render_main(
     @builtin(workgroup_id) wid: vec3<u32>,
     @builtin(num_workgroups) nwg: vec3<u32>,
@@ -395,6 +396,6 @@ fn render_main(
             obs[o + 2u * FRAME_WORDS] = 0u;
             obs[o + 3u * FRAME_WORDS] = frame_word(1u, w, v.key_spawn);
         }
-        w += 64u;
+        w += 48u;
     }
 }

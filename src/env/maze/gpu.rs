@@ -1,7 +1,7 @@
 //! The WGSL path of the maze: buffers, pipelines and dispatches. One agent step is two
 //! dispatches in one compute pass: `step_main` (one thread per env) and `render_main` (one
-//! 64-thread workgroup per env). Nothing is read back per step; the host reads the summary
-//! ring only in `take_finished`.
+//! 48-thread workgroup per env, 42 of them casting rays). Nothing is read back per step; the
+//! host reads the summary ring only in `take_finished`.
 
 use std::sync::Arc;
 
@@ -16,6 +16,11 @@ const IO: &str = include_str!("../../../shaders/common/io.wgsl");
 const COMMON: &str = include_str!("../../../shaders/maze/common.wgsl");
 const STEP: &str = include_str!("../../../shaders/maze/step.wgsl");
 const RENDER: &str = include_str!("../../../shaders/maze/render.wgsl");
+
+/// Threads per render workgroup (`@workgroup_size` of `render_main`): one workgroup per env,
+/// 42 threads for the columns; 48 wastes fewer lanes than 64 (measured faster on lavapipe) and
+/// fills the same two 32-lane warps on a GPU.
+const RENDER_WG: u32 = 48;
 
 /// Bytes before the ring's items (`count` and padding).
 const RING_HEADER: u64 = 16;
@@ -121,7 +126,7 @@ impl GpuMaze {
                 Binding::ReadWrite,
                 Binding::ReadWrite,
             ],
-            64,
+            RENDER_WG,
         );
         let params_buf = ctx.uniform_init("maze params", bytemuck::bytes_of(params));
         let world_buf = ctx.storage_init("maze world", bytemuck::cast_slice(world));
@@ -192,7 +197,7 @@ impl GpuMaze {
             let mut pass = enc.begin_compute_pass(&Default::default());
             self.reset_k.dispatch(&mut pass, &bg, self.n);
             self.render_k
-                .dispatch(&mut pass, &self.render_bg, self.n * 64);
+                .dispatch(&mut pass, &self.render_bg, self.n * RENDER_WG);
         }
         self.ctx.queue.submit([enc.finish()]);
         self.steps_since_take = 0;
@@ -289,7 +294,7 @@ impl DeviceEnv for GpuMaze {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             self.step_k.dispatch(&mut pass, &bg, self.n);
             self.render_k
-                .dispatch(&mut pass, &self.render_bg, self.n * 64);
+                .dispatch(&mut pass, &self.render_bg, self.n * RENDER_WG);
         }
         self.steps_since_take += 1;
         Ok(())
