@@ -28,8 +28,10 @@ pub fn compare(cfg: &EnvConfig, n: usize, steps: usize, seed: u32) -> (usize, us
                     if r < 4 { 1 } else { r - 4 }
                 })
                 .collect();
-            cpu.step(&actions).unwrap();
+            // Submit the device step first: lavapipe runs it on its own threads while the
+            // twin steps here.
             gpu.step(&actions).unwrap();
+            cpu.step(&actions).unwrap();
         }
         let sc = cpu.state_bytes().unwrap();
         let sg = gpu.state_bytes().unwrap();
