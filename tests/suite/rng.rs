@@ -24,14 +24,7 @@ fn wgsl_rng_matches_rust_twin() {
     let ctx = crate::common::gpu();
     let n = 4096u32;
     let inputs: Vec<[u32; 4]> = (0..n)
-        .map(|i| {
-            [
-                i.wrapping_mul(2654435761),
-                i % 97,
-                i / 13,
-                i.wrapping_mul(40503) ^ 0xdead_beef,
-            ]
-        })
+        .map(|i| [i.wrapping_mul(2654435761), i % 97, i / 13, i.wrapping_mul(40503) ^ 0xdead_beef])
         .collect();
     let expect: Vec<u32> = inputs
         .iter()
@@ -42,14 +35,7 @@ fn wgsl_rng_matches_rust_twin() {
         })
         .collect();
     let src = gpu::wgsl(&[RNG, PROBE]);
-    let k = Kernel::new(
-        &ctx,
-        "rng probe",
-        &src,
-        "main",
-        &[Binding::Read, Binding::ReadWrite],
-        64,
-    );
+    let k = Kernel::new(&ctx, "rng probe", &src, "main", &[Binding::Read, Binding::ReadWrite], 64);
     let inb = ctx.storage_init("in", bytemuck::cast_slice(&inputs));
     let outb = ctx.storage("out", n as u64 * 4);
     let bg = k.bind(&ctx, &[&inb, &outb]);
