@@ -6,4 +6,6 @@ mod common;
 mod interop;
 mod layout;
 mod learner;
+mod maze;
+mod maze_equiv;
 mod rng;
