@@ -269,6 +269,16 @@ impl Learner {
         })
     }
 
+    /// Wait until the device has finished all work queued so far (an update returns once its
+    /// statistics are read, with the optimiser step still queued on a GPU). Call it before
+    /// the process exits: lavapipe crashes when `exit` runs while its queue thread is still
+    /// compiling a kernel.
+    pub fn sync(&self) -> Result<()> {
+        self.device
+            .sync()
+            .map_err(|e| Error::Gpu(format!("waiting for the learner's device: {e:?}")))
+    }
+
     /// The configuration.
     pub fn config(&self) -> &LearnerConfig {
         &self.cfg

@@ -5,4 +5,5 @@
 mod common;
 mod layout;
 mod learner;
+mod learner_wgpu;
 mod rng;
