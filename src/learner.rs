@@ -224,6 +224,25 @@ pub struct Learner {
     transitions: u64,
 }
 
+/// Keep freed memory in the process instead of returning it to the kernel at once (glibc only;
+/// called once by [`Learner::new`]). Every update allocates and frees the same few hundred
+/// megabytes of activations; with glibc's defaults each large block is a fresh `mmap`, and the
+/// page faults of touching it again cost a quarter of an update on the CPU path (measured with
+/// `perf`). `M_MMAP_MAX = 0` serves every block from the heap, `M_TRIM_THRESHOLD = 1 GiB`
+/// keeps up to 1 GiB of free heap for the next update.
+pub fn tune_allocator() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        #[cfg(all(target_os = "linux", target_env = "gnu"))]
+        // SAFETY: mallopt only changes glibc's allocation thresholds; it is thread-safe and
+        // takes plain integers.
+        unsafe {
+            libc::mallopt(libc::M_MMAP_MAX, 0);
+            libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
+        }
+    });
+}
+
 const POLICY_SALT: u64 = 0x706f_6c69;
 const ICM_SALT: u64 = 0x0069_636d;
 
@@ -239,6 +258,7 @@ impl Learner {
     ) -> Result<Learner> {
         cfg.validate()?;
         LearnerConfig::validate_actions(num_actions)?;
+        tune_allocator();
         let device = device.without_autodiff();
         let ad = device.clone().autodiff();
         let mut init = Init::new(seed, POLICY_SALT, &ad);

@@ -5,9 +5,19 @@ use burn::module::Module;
 use burn::nn::conv::Conv2d;
 use burn::tensor::Tensor;
 
+use super::fastconv::{conv3x3s2_elu, is_flex};
 use super::init::Init;
 use super::{ModelConfig, elu};
 use crate::env::STACK;
+
+/// How the encoder computes its convolutions (the same weights and the same function).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ConvPath {
+    /// [`super::fastconv`] on Flex devices, burn's `conv2d` elsewhere (the default).
+    Auto,
+    /// burn's `conv2d` + ELU on every backend (the reference the fast path is tested against).
+    Burn,
+}
 
 /// The convolutional encoder shared in design (not in weights) by the policy and the ICM.
 #[derive(Module, Debug)]
@@ -30,23 +40,52 @@ impl Encoder {
     /// `chunk` frames at a time (bounds the size of one allocation, e.g. for lavapipe's 128 MiB
     /// cap); the result is the same.
     pub fn forward(&self, x: Tensor<4>, chunk: usize) -> Tensor<2> {
+        self.forward_with(x, chunk, ConvPath::Auto)
+    }
+
+    /// [`Encoder::forward`] through a chosen [`ConvPath`].
+    pub fn forward_with(&self, x: Tensor<4>, chunk: usize, path: ConvPath) -> Tensor<2> {
         let b = x.dims()[0];
         if chunk == 0 || b <= chunk {
-            return self.forward_all(x);
+            return self.forward_all(x, path);
         }
         let parts: Vec<Tensor<2>> = (0..b)
             .step_by(chunk)
-            .map(|s| self.forward_all(x.clone().narrow(0, s, chunk.min(b - s))))
+            .map(|s| self.forward_all(x.clone().narrow(0, s, chunk.min(b - s)), path))
             .collect();
         Tensor::cat(parts, 0)
     }
 
-    fn forward_all(&self, x: Tensor<4>) -> Tensor<2> {
+    fn forward_all(&self, x: Tensor<4>, path: ConvPath) -> Tensor<2> {
+        if path == ConvPath::Auto && is_flex(&x.device()) {
+            return self.forward_fast(x);
+        }
         let mut h = x;
         for conv in &self.convs {
             h = elu(conv.forward(h));
         }
         let [b, c, hh, ww] = h.dims();
         h.reshape([b, c * hh * ww])
+    }
+
+    /// NHWC through the fused CPU layers; features flattened in the same `(c, y, x)` order as
+    /// the burn path.
+    fn forward_fast(&self, x: Tensor<4>) -> Tensor<2> {
+        let mut h = x.permute([0, 2, 3, 1]);
+        for conv in &self.convs {
+            let [cout, cin, kh, kw] = conv.weight.dims();
+            let w = conv
+                .weight
+                .val()
+                .permute([2, 3, 1, 0])
+                .reshape([kh * kw * cin, cout]);
+            let b = match &conv.bias {
+                Some(b) => b.val(),
+                None => Tensor::zeros([cout], &w.device()),
+            };
+            h = conv3x3s2_elu(h, w, b);
+        }
+        let [b, hh, ww, c] = h.dims();
+        h.permute([0, 3, 1, 2]).reshape([b, c * hh * ww])
     }
 }

@@ -12,6 +12,7 @@
 use burn::tensor::Tensor;
 
 pub mod encoder;
+pub mod fastconv;
 pub mod icm;
 pub mod init;
 pub mod obs;

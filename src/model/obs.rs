@@ -48,13 +48,30 @@ pub fn packed_from_words(words: &[u32], n: usize, device: &Device) -> Result<Ten
 }
 
 /// Unpack `[B, OBS_WORDS]` words into `[B, 4, 42, 42]` floats in `[0, 1]`, on the tensor's own
-/// device (four shifts and masks, then one division by 255).
+/// device: four shifts and masks and one division by 255 as tensor ops on a GPU; one pass over
+/// the words on the Flex (CPU) backend, where the tensor ops' stacking along the last axis
+/// cost a fifth of an inference step. Both give `byte as f32 / 255.0` exactly.
 pub fn unpack(packed: Tensor<2, Int>) -> Tensor<4> {
     let [b, w] = packed.dims();
     assert_eq!(
         w, OBS_WORDS,
         "packed observations must have {OBS_WORDS} words per env"
     );
+    let device = packed.device();
+    if crate::model::fastconv::is_flex(&device) {
+        let words = packed
+            .into_data()
+            .try_into_vec_as::<i64>()
+            .expect("Int tensor data converts to i64");
+        let mut px = Vec::with_capacity(b * OBS_BYTES);
+        for w in words {
+            let w = w as u32;
+            px.extend(
+                [w & 255, (w >> 8) & 255, (w >> 16) & 255, w >> 24].map(|v| v as f32 / 255.0),
+            );
+        }
+        return Tensor::from_data(TensorData::new(px, [b, STACK, FRAME, FRAME]), &device);
+    }
     let bytes: Vec<Tensor<2, Int>> = (0..4)
         .map(|k| {
             packed

@@ -67,6 +67,18 @@ fn rel_close(a: &[f32], b: &[f32], tol: f32) {
     }
 }
 
+/// `|a − b| <= rel · max(|a|, |b|) + abs`, element by element.
+fn close(a: &[f32], b: &[f32], rel: f32, abs: f32) {
+    assert_eq!(a.len(), b.len());
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        let d = (x - y).abs();
+        assert!(
+            d <= rel * x.abs().max(y.abs()) + abs,
+            "element {i}: {x} vs {y} (|d| = {d})"
+        );
+    }
+}
+
 #[test]
 fn parameter_counts_match_reference_md() {
     let dev = flex();
@@ -929,4 +941,72 @@ fn checkpoint_round_trip_resumes_exactly_and_loads_parts() {
         .to_string();
     assert!(err.contains("missing.ckpt"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn fused_cpu_convolutions_match_burn_conv2d_forward_and_backward() {
+    use gpucur::model::encoder::{ConvPath, Encoder};
+    use gpucur::model::init::Init;
+    let dev = flex();
+    let ad = dev.clone().autodiff();
+    let cfg = ModelConfig {
+        channels: 6,
+        ..ModelConfig::default()
+    };
+    let enc = Encoder::new(&cfg, &mut Init::new(3, 4, &ad));
+    // Non-zero biases, so that the bias gradient and the ELU's both branches are exercised.
+    let mut params = named_params(&enc).unwrap();
+    for (k, p) in params.iter_mut().enumerate() {
+        if p.path.ends_with("bias") {
+            for (i, v) in p.values.iter_mut().enumerate() {
+                *v = ((i + k) % 5) as f32 * 0.1 - 0.2;
+            }
+        }
+    }
+    let enc = load_params(enc, &params, "test").unwrap();
+    let b = 5;
+    let bytes = noise_bytes(b, 8);
+    let x = unpack(packed_from_bytes(&bytes, b, &dev).unwrap());
+    let xg = x.clone().autodiff().require_grad();
+    let proj = Tensor::<2>::from_data(
+        TensorData::new(
+            (0..b * cfg.features())
+                .map(|i| ((i * 7919) % 13) as f32 / 13.0 - 0.5)
+                .collect::<Vec<f32>>(),
+            [b, cfg.features()],
+        ),
+        &dev,
+    );
+    let run = |path: ConvPath| {
+        let f = enc.forward_with(xg.clone(), 0, path);
+        let loss = (f.clone() * proj.clone()).sum();
+        let grads = loss.backward();
+        let g = Grads::collect(&enc, &grads);
+        let dx = xg.grad(&grads).unwrap();
+        (
+            f32s2(f.without_autodiff()),
+            g,
+            dx.into_data().try_into_vec_as::<f32>().unwrap(),
+        )
+    };
+    let (f_fast, g_fast, dx_fast) = run(ConvPath::Auto);
+    let (f_burn, g_burn, dx_burn) = run(ConvPath::Burn);
+    close(&f_fast, &f_burn, 1e-4, 1e-6);
+    assert_eq!(g_fast.map.len(), 8);
+    for (path, g) in &g_burn.map {
+        close(
+            &f32s(g_fast.map[path].clone()),
+            &f32s(g.clone()),
+            1e-4,
+            1e-5,
+        );
+    }
+    close(&dx_fast, &dx_burn, 1e-4, 1e-6);
+    // A batch that spans several work chunks (2,048 output pixels each) gives the same rows.
+    let big = 40;
+    let xb = unpack(packed_from_bytes(&noise_bytes(big, 2), big, &dev).unwrap());
+    let enc_inf = burn::module::Module::valid(&enc);
+    let fast = f32s2(enc_inf.forward_with(xb.clone(), 0, ConvPath::Auto));
+    let slow = f32s2(enc_inf.forward_with(xb, 0, ConvPath::Burn));
+    close(&fast, &slow, 1e-4, 1e-6);
 }

@@ -1,0 +1,512 @@
+//! The encoder's layer, `y = ELU(conv3x3/stride 2/pad 1(x) + b)`, as one custom burn operation
+//! for the Flex (CPU) backend, with its own backward pass.
+//!
+//! Why: burn-flex 0.22 runs a convolution as one small matrix product per image and tile
+//! (32 × 288 × 9 for the last layer), its backward as a transposed convolution built the same
+//! way, and ELU as five element-wise passes; on this network that made the whole update about
+//! three times slower than PyTorch on the same two cores. Here a layer is one batched
+//! im2col + GEMM (the `gemm` crate, the one burn-flex itself uses) over chunks of ~2,048 output
+//! pixels, bias and ELU fused into the same pass, and the backward is
+//! `dz = dy · ELU'(z)` (from the output: `ELU'(z) = 1` where `y > 0`, else `y + 1`),
+//! `dW = im2colᵀ · dz`, `db = Σ dz`, `dx = col2im(dz · Wᵀ)`. Chunks run in parallel on rayon's
+//! pool; weight-gradient partial sums are added in chunk order, so results do not depend on
+//! the thread count or on scheduling.
+//!
+//! Layout: activations are NHWC (`[B, H, W, C]`), weights `[9 · Cin, Cout]` with rows in
+//! `(ky, kx, cin)` order. [`crate::model::encoder::Encoder`] keeps its parameters in burn's
+//! `[Cout, Cin, 3, 3]` layout and permutes them for this path, so the two paths share weights
+//! and checkpoints; `tests/suite/learner.rs` checks that both give the same outputs and
+//! gradients. Other backends (wgpu) use burn's `conv2d`.
+
+use burn::backend::autodiff::Autodiff;
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{Backend, Dispatch, Flex, backend_extension};
+use burn::tensor::{Bytes, DType, Device, Shape, Tensor};
+use burn_flex::{FlexTensor, Layout};
+use rayon::prelude::*;
+
+/// Output pixels per chunk of work (rows of the im2col matrix).
+const CHUNK_ROWS: usize = 2048;
+
+/// The fused layer as a burn backend extension (Flex, and autodiff over Flex).
+#[backend_extension(Flex, Autodiff)]
+pub trait ConvEluOps: Backend {
+    /// `x [B, H, W, Cin]`, `w [9 Cin, Cout]`, `b [Cout]` → `ELU(conv(x) + b)` `[B, Ho, Wo, Cout]`.
+    fn conv3x3s2_elu(
+        x: FloatTensor<Self>,
+        w: FloatTensor<Self>,
+        b: FloatTensor<Self>,
+    ) -> FloatTensor<Self>;
+}
+
+/// True when `device` runs on the Flex backend (with or without autodiff).
+pub fn is_flex(device: &Device) -> bool {
+    device.clone().without_autodiff() == Device::flex()
+}
+
+/// The fused layer on tensors (`x` NHWC, `w [9 Cin, Cout]`, `b [Cout]`); Flex devices only.
+pub fn conv3x3s2_elu(x: Tensor<4>, w: Tensor<2>, b: Tensor<1>) -> Tensor<4> {
+    Tensor::from_dispatch(<Dispatch as ConvEluOps>::conv3x3s2_elu(
+        x.into_dispatch(),
+        w.into_dispatch(),
+        b.into_dispatch(),
+    ))
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Geom {
+    b: usize,
+    h: usize,
+    w: usize,
+    cin: usize,
+    ho: usize,
+    wo: usize,
+    cout: usize,
+}
+
+impl Geom {
+    fn new(x: &Shape, w: &Shape) -> Geom {
+        let d = x.as_slice();
+        let wd = w.as_slice();
+        assert_eq!(d.len(), 4, "conv3x3s2_elu: x must be [B, H, W, C]");
+        assert_eq!(wd.len(), 2, "conv3x3s2_elu: w must be [9 Cin, Cout]");
+        assert_eq!(
+            wd[0],
+            9 * d[3],
+            "conv3x3s2_elu: w rows must be 9 × input channels"
+        );
+        Geom {
+            b: d[0],
+            h: d[1],
+            w: d[2],
+            cin: d[3],
+            ho: (d[1] - 1) / 2 + 1,
+            wo: (d[2] - 1) / 2 + 1,
+            cout: wd[1],
+        }
+    }
+    fn k(&self) -> usize {
+        9 * self.cin
+    }
+    fn pix(&self) -> usize {
+        self.ho * self.wo
+    }
+    /// Images per chunk.
+    fn images_per_chunk(&self) -> usize {
+        (CHUNK_ROWS / self.pix()).max(1)
+    }
+}
+
+fn contiguous(t: &FlexTensor) -> FlexTensor {
+    let t = t.to_contiguous();
+    assert_eq!(t.dtype(), DType::F32, "conv3x3s2_elu works on f32 tensors");
+    t
+}
+
+fn slice(t: &FlexTensor) -> &[f32] {
+    t.as_slice::<f32>().expect("contiguous f32")
+}
+
+fn flex_tensor(data: Vec<f32>, shape: Vec<usize>) -> FlexTensor {
+    FlexTensor::new(
+        Bytes::from_elems(data),
+        Layout::contiguous(Shape::from(shape)),
+        DType::F32,
+    )
+}
+
+/// Rows `[nb · Ho · Wo, 9 Cin]` of the im2col matrix for images `b0 .. b0 + nb`.
+fn im2col(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut Vec<f32>) {
+    cols.resize(nb * g.pix() * g.k(), 0.0);
+    // Fixed channel counts let the per-tap copies compile to a few vector moves.
+    match g.cin {
+        4 => im2col_c::<4>(x, g, b0, nb, cols),
+        32 => im2col_c::<32>(x, g, b0, nb, cols),
+        _ => im2col_dyn(x, g, b0, nb, cols, g.cin),
+    }
+}
+
+#[inline(always)]
+fn im2col_body(
+    x: &[f32],
+    g: &Geom,
+    b0: usize,
+    nb: usize,
+    cols: &mut [f32],
+    cin: usize,
+    copy: impl Fn(&mut [f32], &[f32]),
+) {
+    let k = 9 * cin;
+    let mut row = 0;
+    for b in b0..b0 + nb {
+        for oy in 0..g.ho {
+            for ox in 0..g.wo {
+                let dst = &mut cols[row * k..(row + 1) * k];
+                for ky in 0..3 {
+                    let iy = 2 * oy + ky; // padded coordinate: the image row is iy - 1
+                    for kx in 0..3 {
+                        let ix = 2 * ox + kx;
+                        let d = &mut dst[(ky * 3 + kx) * cin..(ky * 3 + kx + 1) * cin];
+                        if iy >= 1 && iy <= g.h && ix >= 1 && ix <= g.w {
+                            let s = ((b * g.h + iy - 1) * g.w + ix - 1) * cin;
+                            copy(d, &x[s..s + cin]);
+                        } else {
+                            d.fill(0.0);
+                        }
+                    }
+                }
+                row += 1;
+            }
+        }
+    }
+}
+
+fn im2col_c<const C: usize>(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut [f32]) {
+    im2col_body(x, g, b0, nb, cols, C, |d, s| {
+        let d: &mut [f32; C] = d.try_into().expect("C channels");
+        let s: &[f32; C] = s.try_into().expect("C channels");
+        *d = *s;
+    });
+}
+
+fn im2col_dyn(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut [f32], cin: usize) {
+    im2col_body(x, g, b0, nb, cols, cin, |d, s| d.copy_from_slice(s));
+}
+
+/// Add the rows of `cols` (`[nb · Ho · Wo, 9 Cin]`) back into `dx`, the images of one chunk
+/// (`[nb, H, W, Cin]`, local image indices).
+fn col2im(cols: &[f32], g: &Geom, nb: usize, dx: &mut [f32]) {
+    match g.cin {
+        4 => col2im_body(cols, g, nb, dx, 4, add_c::<4>),
+        32 => col2im_body(cols, g, nb, dx, 32, add_c::<32>),
+        c => col2im_body(cols, g, nb, dx, c, |d, s| {
+            for (d, v) in d.iter_mut().zip(s) {
+                *d += v;
+            }
+        }),
+    }
+}
+
+#[inline(always)]
+fn add_c<const C: usize>(d: &mut [f32], s: &[f32]) {
+    let d: &mut [f32; C] = d.try_into().expect("C channels");
+    let s: &[f32; C] = s.try_into().expect("C channels");
+    for i in 0..C {
+        d[i] += s[i];
+    }
+}
+
+#[inline(always)]
+fn col2im_body(
+    cols: &[f32],
+    g: &Geom,
+    nb: usize,
+    dx: &mut [f32],
+    cin: usize,
+    add: impl Fn(&mut [f32], &[f32]),
+) {
+    let k = 9 * cin;
+    let mut row = 0;
+    for b in 0..nb {
+        for oy in 0..g.ho {
+            for ox in 0..g.wo {
+                let src = &cols[row * k..(row + 1) * k];
+                for ky in 0..3 {
+                    let iy = 2 * oy + ky;
+                    if iy < 1 || iy > g.h {
+                        continue;
+                    }
+                    for kx in 0..3 {
+                        let ix = 2 * ox + kx;
+                        if ix < 1 || ix > g.w {
+                            continue;
+                        }
+                        let o = ((b * g.h + iy - 1) * g.w + ix - 1) * cin;
+                        add(
+                            &mut dx[o..o + cin],
+                            &src[(ky * 3 + kx) * cin..(ky * 3 + kx + 1) * cin],
+                        );
+                    }
+                }
+                row += 1;
+            }
+        }
+    }
+}
+
+/// `dst[m × n] = lhs[m × k] · rhs[k × n]` with element strides given as (row, col).
+#[allow(clippy::too_many_arguments)]
+fn matmul(
+    m: usize,
+    n: usize,
+    k: usize,
+    dst: &mut [f32],
+    lhs: &[f32],
+    lhs_rs: usize,
+    lhs_cs: usize,
+    rhs: &[f32],
+    rhs_rs: usize,
+    rhs_cs: usize,
+) {
+    assert!(dst.len() >= m * n);
+    assert!(m == 0 || k == 0 || lhs.len() > (m - 1) * lhs_rs + (k - 1) * lhs_cs);
+    assert!(n == 0 || k == 0 || rhs.len() > (k - 1) * rhs_rs + (n - 1) * rhs_cs);
+    // SAFETY: the asserts above keep every index gemm reads (lhs, rhs) and writes (dst, m × n
+    // row-major) inside the slices; the slices do not alias (dst is borrowed mutably).
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            false,
+            lhs.as_ptr(),
+            lhs_cs as isize,
+            lhs_rs as isize,
+            rhs.as_ptr(),
+            rhs_cs as isize,
+            rhs_rs as isize,
+            0.0,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+    }
+}
+
+/// `exp(z)` for `z <= 0` without a library call, so that the ELU loop vectorises:
+/// `exp(z) = 2^n · exp(r)` with `n = round(z / ln 2)` (by the 1.5 · 2²³ rounding trick),
+/// `r = z − n ln 2` (ln 2 in two parts, so `r` is exact) and `|r| <= ln 2 / 2`, `exp(r)` by
+/// its Taylor polynomial to degree 7 (truncation error below 6e-9 relative). Inputs below −87 return `2^-126` (ELU gives −1 there
+/// either way).
+#[inline(always)]
+fn exp_nonpositive(z: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    // ln 2 split so that n · LN2_HI is exact for |n| <= 126 (Cody and Waite).
+    const LN2_HI: f32 = 0.693_359_4; // 355 / 512
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    const ROUND: f32 = 12_582_912.0; // 1.5 · 2^23
+    let t = (z * LOG2E).max(-126.0);
+    let n = (t + ROUND) - ROUND;
+    let r = ((z - n * LN2_HI) - n * LN2_LO).max(-0.35);
+    let q = 1.0
+        + r * (0.5
+            + r * (1.0 / 6.0
+                + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0))))));
+    f32::from_bits(((n as i32 + 127) as u32) << 23) * (1.0 + r * q)
+}
+
+/// `exp(z) − 1` for `z <= 0` (the negative branch of ELU), accurate near 0 where
+/// `exp(z) − 1` would cancel: there (`n = 0`) it is `r · q(r)` directly.
+#[inline(always)]
+fn expm1_nonpositive(z: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    let small = z * LOG2E > -0.5; // n == 0: |z| < ln 2 / 2
+    let e = exp_nonpositive(z) - 1.0;
+    let r = z;
+    let q = 1.0
+        + r * (0.5
+            + r * (1.0 / 6.0
+                + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0))))));
+    if small { r * q } else { e }
+}
+
+/// Forward on plain slices: `y = ELU(im2col(x) · w + b)`.
+fn forward(x: &[f32], w: &[f32], bias: &[f32], g: &Geom) -> Vec<f32> {
+    let ipc = g.images_per_chunk();
+    let mut y = vec![0.0f32; g.b * g.pix() * g.cout];
+    y.par_chunks_mut(ipc * g.pix() * g.cout)
+        .enumerate()
+        .for_each_init(Vec::new, |cols, (c, yc)| {
+            let b0 = c * ipc;
+            let nb = yc.len() / (g.pix() * g.cout);
+            im2col(x, g, b0, nb, cols);
+            let rows = nb * g.pix();
+            matmul(rows, g.cout, g.k(), yc, cols, g.k(), 1, w, g.cout, 1);
+            for r in yc.chunks_exact_mut(g.cout) {
+                for (v, b) in r.iter_mut().zip(bias) {
+                    let z = *v + b;
+                    let e = expm1_nonpositive(z.min(0.0));
+                    *v = if z > 0.0 { z } else { e };
+                }
+            }
+        });
+    y
+}
+
+/// `dz = dy · ELU'(z)`, with `ELU'(z) = 1` where `y > 0`, else `y + 1` (= `exp(z)`).
+fn elu_grad(y: &[f32], dy: &[f32]) -> Vec<f32> {
+    let mut dz = vec![0.0f32; y.len()];
+    dz.par_chunks_mut(1 << 16)
+        .zip(y.par_chunks(1 << 16).zip(dy.par_chunks(1 << 16)))
+        .for_each(|(d, (y, g))| {
+            for ((d, y), g) in d.iter_mut().zip(y).zip(g) {
+                *d = if *y > 0.0 { *g } else { *g * (*y + 1.0) };
+            }
+        });
+    dz
+}
+
+/// `dW = im2col(x)ᵀ · dz` and `db = Σ_rows dz`, partial sums per chunk added in chunk order.
+fn weight_grads(x: &[f32], dz: &[f32], g: &Geom) -> (Vec<f32>, Vec<f32>) {
+    let ipc = g.images_per_chunk();
+    let chunks = g.b.div_ceil(ipc);
+    let (k, cout) = (g.k(), g.cout);
+    let partials: Vec<(Vec<f32>, Vec<f32>)> = (0..chunks)
+        .into_par_iter()
+        .map_init(Vec::new, |cols, c| {
+            let b0 = c * ipc;
+            let nb = ipc.min(g.b - b0);
+            im2col(x, g, b0, nb, cols);
+            let rows = nb * g.pix();
+            let dzc = &dz[b0 * g.pix() * cout..(b0 + nb) * g.pix() * cout];
+            let mut dw = vec![0.0f32; k * cout];
+            // colsᵀ [k × rows]: element (i, r) is cols[r * k + i].
+            matmul(k, cout, rows, &mut dw, cols, 1, k, dzc, cout, 1);
+            let mut db = vec![0.0f32; cout];
+            for r in dzc.chunks_exact(cout) {
+                for (s, v) in db.iter_mut().zip(r) {
+                    *s += v;
+                }
+            }
+            (dw, db)
+        })
+        .collect();
+    let mut dw = vec![0.0f32; k * cout];
+    let mut db = vec![0.0f32; cout];
+    for (pw, pb) in partials {
+        for (s, v) in dw.iter_mut().zip(&pw) {
+            *s += v;
+        }
+        for (s, v) in db.iter_mut().zip(&pb) {
+            *s += v;
+        }
+    }
+    (dw, db)
+}
+
+/// `dx = col2im(dz · Wᵀ)`.
+fn input_grad(dz: &[f32], w: &[f32], g: &Geom) -> Vec<f32> {
+    let ipc = g.images_per_chunk();
+    let (k, cout) = (g.k(), g.cout);
+    let img = g.h * g.w * g.cin;
+    let mut dx = vec![0.0f32; g.b * img];
+    dx.par_chunks_mut(ipc * img).enumerate().for_each_init(
+        Vec::new,
+        |dcols: &mut Vec<f32>, (c, dxc)| {
+            let b0 = c * ipc;
+            let nb = dxc.len() / img;
+            let rows = nb * g.pix();
+            dcols.resize(rows * k, 0.0);
+            let dzc = &dz[b0 * g.pix() * cout..(b0 + nb) * g.pix() * cout];
+            // Wᵀ [cout × k]: element (c, i) is w[i * cout + c].
+            matmul(rows, k, cout, dcols, dzc, cout, 1, w, 1, cout);
+            col2im(dcols, g, nb, dxc);
+        },
+    );
+    dx
+}
+
+impl ConvEluOps for Flex {
+    fn conv3x3s2_elu(x: FlexTensor, w: FlexTensor, b: FlexTensor) -> FlexTensor {
+        let (x, w, b) = (contiguous(&x), contiguous(&w), contiguous(&b));
+        let g = Geom::new(x.layout().shape(), w.layout().shape());
+        let y = forward(slice(&x), slice(&w), slice(&b), &g);
+        flex_tensor(y, vec![g.b, g.ho, g.wo, g.cout])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{exp_nonpositive, expm1_nonpositive};
+
+    #[test]
+    fn polynomial_exp_matches_the_library_exp() {
+        let mut worst = 0.0f64;
+        for i in 0..=200_000 {
+            let z = -(i as f32) * 87.0 / 200_000.0;
+            let want = (z as f64).exp();
+            let got = exp_nonpositive(z) as f64;
+            worst = worst.max((got - want).abs() / want);
+        }
+        assert!(worst < 3e-7, "worst relative error {worst}");
+        assert_eq!(exp_nonpositive(0.0), 1.0);
+        let mut worst_m1 = 0.0f64;
+        for i in 1..=200_000 {
+            let z = -(i as f32) * 3.0 / 200_000.0;
+            let want = (z as f64).exp_m1();
+            let got = expm1_nonpositive(z) as f64;
+            worst_m1 = worst_m1.max((got - want).abs() / want.abs());
+        }
+        assert!(worst_m1 < 3e-7, "expm1: worst relative error {worst_m1}");
+        assert_eq!(expm1_nonpositive(0.0), 0.0);
+        assert!(exp_nonpositive(-200.0) < 1e-37);
+    }
+}
+
+#[derive(Debug)]
+struct ConvEluBackward;
+
+impl Backward<Flex, 3> for ConvEluBackward {
+    /// Input, weights, output (contiguous Flex tensors).
+    type State = (FlexTensor, FlexTensor, FlexTensor);
+
+    fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _: &mut Checkpointer) {
+        let [node_x, node_w, node_b] = ops.parents;
+        let dy = contiguous(&grads.consume::<Flex>(&ops.node));
+        let (x, w, y) = ops.state;
+        let g = Geom::new(x.layout().shape(), w.layout().shape());
+        let dz = elu_grad(slice(&y), slice(&dy));
+        if node_w.is_some() || node_b.is_some() {
+            let (dw, db) = weight_grads(slice(&x), &dz, &g);
+            if let Some(node) = node_w {
+                grads.register::<Flex>(node.id, flex_tensor(dw, vec![g.k(), g.cout]));
+            }
+            if let Some(node) = node_b {
+                grads.register::<Flex>(node.id, flex_tensor(db, vec![g.cout]));
+            }
+        }
+        if let Some(node) = node_x {
+            let dx = input_grad(&dz, slice(&w), &g);
+            grads.register::<Flex>(node.id, flex_tensor(dx, vec![g.b, g.h, g.w, g.cin]));
+        }
+    }
+}
+
+impl<C: CheckpointStrategy> ConvEluOps for Autodiff<Flex, C> {
+    fn conv3x3s2_elu(
+        x: FloatTensor<Self>,
+        w: FloatTensor<Self>,
+        b: FloatTensor<Self>,
+    ) -> FloatTensor<Self> {
+        match ConvEluBackward
+            .prepare::<C>([x.node(), w.node(), b.node()])
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(prep) => {
+                let xc = contiguous(x.primitive());
+                let wc = contiguous(w.primitive());
+                let y = <Flex as ConvEluOps>::conv3x3s2_elu(
+                    xc.clone(),
+                    wc.clone(),
+                    b.primitive().clone(),
+                );
+                prep.finish((xc, wc, y.clone()), y)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(<Flex as ConvEluOps>::conv3x3s2_elu(
+                x.into_primitive(),
+                w.into_primitive(),
+                b.into_primitive(),
+            )),
+        }
+    }
+}
