@@ -1,7 +1,7 @@
 //! `gpucur bench learn`: the learner alone on synthetic rollouts (random frames, actions,
 //! rewards and a few episode ends), timed per update (`T × N` transitions) and per inference
-//! step (`N` env-steps of [`Learner::act`]). The queue is drained before each clock stops
-//! (an update reads its statistics back; an inference row reads the last actions back).
+//! step (`N` env-steps of [`Learner::act`]). The device is drained before each clock stops
+//! ([`Learner::sync`] after the last update; the last actions read back).
 
 use std::time::Instant;
 
@@ -106,11 +106,14 @@ pub fn bench_update(
     let rollout = synthetic_rollout(&learner, t_len, n, 1)?;
     let f0 = Instant::now();
     learner.update(&rollout)?;
+    learner.sync()?;
     let first_seconds = f0.elapsed().as_secs_f64();
     let (t0, c0) = (Instant::now(), super::process_cpu_seconds());
     for _ in 0..iters {
         learner.update(&rollout)?;
     }
+    // The last optimiser step is still queued on a GPU: count it.
+    learner.sync()?;
     let seconds = t0.elapsed().as_secs_f64();
     Ok(LearnBenchRow {
         kind: "update".into(),
@@ -156,6 +159,7 @@ pub fn bench_act(
     if let Some(a) = last {
         let _ = a.into_data();
     }
+    learner.sync()?;
     let seconds = t0.elapsed().as_secs_f64();
     Ok(LearnBenchRow {
         kind: "act".into(),

@@ -295,13 +295,20 @@ fn exp_nonpositive(z: f32) -> f32 {
     const LN2_LO: f32 = -2.121_944_4e-4;
     const ROUND: f32 = 12_582_912.0; // 1.5 · 2^23
     let t = (z * LOG2E).max(-126.0);
-    let n = (t + ROUND) - ROUND;
+    let shifted = t + ROUND; // n = round(t) sits in the low mantissa bits
+    let n = shifted - ROUND;
     let r = ((z - n * LN2_HI) - n * LN2_LO).max(-0.35);
     let q = 1.0
         + r * (0.5
             + r * (1.0 / 6.0
                 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0))))));
-    f32::from_bits(((n as i32 + 127) as u32) << 23) * (1.0 + r * q)
+    // 2^n from the integer bits (no float → int conversion, so the loop vectorises).
+    let two_n = shifted
+        .to_bits()
+        .wrapping_sub(ROUND.to_bits())
+        .wrapping_add(127)
+        << 23;
+    f32::from_bits(two_n) * (1.0 + r * q)
 }
 
 /// `exp(z) − 1` for `z <= 0` (the negative branch of ELU), accurate near 0 where
@@ -319,6 +326,35 @@ fn expm1_nonpositive(z: f32) -> f32 {
     if small { r * q } else { e }
 }
 
+/// `y ← ELU(y + b)` over rows of `b.len()` values, 8 lanes wide where the CPU has AVX2
+/// (detected at run time; the generic build targets SSE2).
+fn bias_elu(y: &mut [f32], bias: &[f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features the function is compiled for.
+        unsafe { bias_elu_avx2(y, bias) };
+        return;
+    }
+    bias_elu_generic(y, bias);
+}
+
+#[inline(always)]
+fn bias_elu_generic(y: &mut [f32], bias: &[f32]) {
+    for r in y.chunks_exact_mut(bias.len()) {
+        for (v, b) in r.iter_mut().zip(bias) {
+            let z = *v + b;
+            let e = expm1_nonpositive(z.min(0.0));
+            *v = if z > 0.0 { z } else { e };
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn bias_elu_avx2(y: &mut [f32], bias: &[f32]) {
+    bias_elu_generic(y, bias);
+}
+
 /// Forward on plain slices: `y = ELU(im2col(x) · w + b)`.
 fn forward(x: &[f32], w: &[f32], bias: &[f32], g: &Geom) -> Vec<f32> {
     let ipc = g.images_per_chunk();
@@ -331,13 +367,7 @@ fn forward(x: &[f32], w: &[f32], bias: &[f32], g: &Geom) -> Vec<f32> {
             im2col(x, g, b0, nb, cols);
             let rows = nb * g.pix();
             matmul(rows, g.cout, g.k(), yc, cols, g.k(), 1, w, g.cout, 1);
-            for r in yc.chunks_exact_mut(g.cout) {
-                for (v, b) in r.iter_mut().zip(bias) {
-                    let z = *v + b;
-                    let e = expm1_nonpositive(z.min(0.0));
-                    *v = if z > 0.0 { z } else { e };
-                }
-            }
+            bias_elu(yc, bias);
         });
     y
 }
