@@ -8,4 +8,5 @@ mod layout;
 mod learner;
 mod maze;
 mod maze_equiv;
+mod learner_wgpu;
 mod rng;
