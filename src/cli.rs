@@ -193,46 +193,46 @@ pub struct LearnerArgs {
     #[arg(long, value_enum, default_value_t = gpucur::model::policy::PolicyKind::Lstm)]
     pub policy: gpucur::model::policy::PolicyKind,
     /// Adam learning rate [preset: 1e-4 reference, 1e-3 paper].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub lr: Option<f64>,
     /// Adam β1 [0.9].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub adam_beta1: Option<f64>,
     /// Adam β2 [0.999].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub adam_beta2: Option<f64>,
     /// Adam ε [1e-8].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub adam_eps: Option<f64>,
     /// Discount γ [0.99].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub gamma: Option<f32>,
     /// GAE λ [1.0].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub gae_lambda: Option<f32>,
     /// Entropy bonus coefficient [0.01 maze, 0.0005 platformer].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub entropy_coef: Option<f32>,
     /// Value-loss weight [0.5].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub value_coef: Option<f32>,
     /// Weight λ of the policy term [1.0 reference, 0.1 paper].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub policy_weight: Option<f32>,
     /// Weight s of the ICM loss [10 reference, 1 paper].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub icm_scale: Option<f32>,
     /// β, forward-loss share of the ICM loss [0.2].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub beta: Option<f32>,
     /// η, intrinsic reward scale [0.01 maze, 0.2 platformer].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub eta: Option<f32>,
     /// Overall loss multiplier [20, the reference code's batch factor].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub loss_scale: Option<f32>,
     /// Global gradient-norm clip per module; 0 turns it off [40].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub grad_clip: Option<f32>,
     /// Clip r_e + r_i to [-c, c]: a number, or "off" [1].
     #[arg(long)]
@@ -244,7 +244,7 @@ pub struct LearnerArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub noise_loc: Option<f32>,
     /// Scale of the noise rewards [0.01].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub noise_scale: Option<f32>,
     /// Frames per convolution call; 0: all at once (bounds memory) [0].
     #[arg(long)]

@@ -71,7 +71,13 @@ fn mean_stderr(xs: &[f64]) -> (f64, f64) {
 }
 
 /// Summarise counted episodes.
-pub fn report(eps: &[EpisodeSummary], kind: EnvKind, policy: String, env: &EnvConfig, steps: u64) -> EvalReport {
+pub fn report(
+    eps: &[EpisodeSummary],
+    kind: EnvKind,
+    policy: String,
+    env: &EnvConfig,
+    steps: u64,
+) -> EvalReport {
     let col = |f: &dyn Fn(&EpisodeSummary) -> f64| eps.iter().map(f).collect::<Vec<f64>>();
     let (success_rate, success_stderr) = mean_stderr(&col(&|e| e.success() as u8 as f64));
     let (return_mean, return_stderr) = mean_stderr(&col(&|e| e.episode_return as f64));
@@ -81,8 +87,15 @@ pub fn report(eps: &[EpisodeSummary], kind: EnvKind, policy: String, env: &EnvCo
         EnvKind::Maze => (Some(mean_stderr(&metric).0), None, None, None),
         EnvKind::Platformer => {
             let (m, se) = mean_stderr(&metric);
-            let pct = |d: f64| 100.0 * metric.iter().filter(|x| **x > d).count() as f64 / metric.len() as f64;
-            (None, Some(m), Some(se), Some([pct(200.0), pct(400.0), pct(600.0)]))
+            let pct = |d: f64| {
+                100.0 * metric.iter().filter(|x| **x > d).count() as f64 / metric.len() as f64
+            };
+            (
+                None,
+                Some(m),
+                Some(se),
+                Some([pct(200.0), pct(400.0), pct(600.0)]),
+            )
         }
     };
     EvalReport {
@@ -134,7 +147,9 @@ pub fn evaluate(
     };
     let mut d = EnvDriver::new(env, device.clone());
     d.env.reset(seed)?;
-    let quota: Vec<usize> = (0..envs).map(|e| episodes / envs + usize::from(e < episodes % envs)).collect();
+    let quota: Vec<usize> = (0..envs)
+        .map(|e| episodes / envs + usize::from(e < episodes % envs))
+        .collect();
     let mut counted: Vec<Vec<EpisodeSummary>> = vec![Vec::new(); envs];
     let mut obs = d.read_obs()?;
     let mut state = match policy {
@@ -150,15 +165,28 @@ pub fn evaluate(
                 let out = if *greedy {
                     learner.act_greedy(obs.clone(), s)?
                 } else {
-                    learner.act(obs.clone(), s, crate::train::trainer::sample_seed(seed ^ 0xe7a1, steps, 0))?
+                    learner.act(
+                        obs.clone(),
+                        s,
+                        crate::train::trainer::sample_seed(seed ^ 0xe7a1, steps, 0),
+                    )?
                 };
                 (out.actions, Some(out.state))
             }
             EvalPolicy::Random => {
                 let a: Vec<i32> = (0..envs as u32)
-                    .map(|e| rng::rng_below(rng::rng_key(seed ^ 0x7a4d, e, steps as u32, 1), 0, num_actions as u32) as i32)
+                    .map(|e| {
+                        rng::rng_below(
+                            rng::rng_key(seed ^ 0x7a4d, e, steps as u32, 1),
+                            0,
+                            num_actions as u32,
+                        ) as i32
+                    })
                     .collect();
-                (Tensor::<1, Int>::from_data(TensorData::new(a, [envs]), (&device, DType::I32)), None)
+                (
+                    Tensor::<1, Int>::from_data(TensorData::new(a, [envs]), (&device, DType::I32)),
+                    None,
+                )
             }
         };
         let (_rew, term, trunc, next) = d.env_step(&actions)?;

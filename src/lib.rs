@@ -28,9 +28,9 @@ pub mod error;
 pub mod eval;
 pub mod gpu;
 pub mod interop;
-pub mod train;
 pub mod learner;
 pub mod model;
+pub mod train;
 
 pub use error::{Error, Result};
 

@@ -42,13 +42,25 @@ fn run(cli: Cli, m: &ArgMatches) -> Result<()> {
 /// Flags the user typed (not defaults).
 fn given(m: &ArgMatches, ids: &[&str]) -> Vec<String> {
     ids.iter()
-        .filter(|id| matches!(m.try_get_raw(id), Ok(Some(_))) && m.value_source(id) == Some(ValueSource::CommandLine))
+        .filter(|id| {
+            matches!(m.try_get_raw(id), Ok(Some(_)))
+                && m.value_source(id) == Some(ValueSource::CommandLine)
+        })
         .map(|id| format!("--{}", id.replace('_', "-")))
         .collect()
 }
 
 const ENV_IDS: &[&str] = &[
-    "env", "task", "map", "level", "no_reward", "noise", "action_repeat", "living_penalty", "timeout_tics", "reward",
+    "env",
+    "task",
+    "map",
+    "level",
+    "no_reward",
+    "noise",
+    "action_repeat",
+    "living_penalty",
+    "timeout_tics",
+    "reward",
 ];
 
 fn learner_config(a: &cli::LearnerArgs, env: EnvKind) -> Result<gpucur::algo::LearnerConfig> {
@@ -57,15 +69,38 @@ fn learner_config(a: &cli::LearnerArgs, env: EnvKind) -> Result<gpucur::algo::Le
     macro_rules! set {
         ($($f:ident),*) => { $( if let Some(v) = a.$f { c.$f = v; } )* };
     }
-    set!(lr, adam_beta1, adam_beta2, adam_eps, gamma, gae_lambda, entropy_coef, value_coef, policy_weight,
-         icm_scale, beta, eta, loss_scale, grad_clip, forward_trains_encoder, noise_loc, noise_scale,
-         encoder_chunk, update_env_chunk);
+    set!(
+        lr,
+        adam_beta1,
+        adam_beta2,
+        adam_eps,
+        gamma,
+        gae_lambda,
+        entropy_coef,
+        value_coef,
+        policy_weight,
+        icm_scale,
+        beta,
+        eta,
+        loss_scale,
+        grad_clip,
+        forward_trains_encoder,
+        noise_loc,
+        noise_scale,
+        encoder_chunk,
+        update_env_chunk
+    );
     if let Some(rc) = &a.reward_clip {
         c.reward_clip = match rc.as_str() {
             "off" | "none" => None,
-            v => Some(v.parse::<f32>().ok().filter(|x| *x > 0.0 && x.is_finite()).with_context(|| {
-                format!("--reward-clip {v:?}: expected a positive number or \"off\"")
-            })?),
+            v => Some(
+                v.parse::<f32>()
+                    .ok()
+                    .filter(|x| *x > 0.0 && x.is_finite())
+                    .with_context(|| {
+                        format!("--reward-clip {v:?}: expected a positive number or \"off\"")
+                    })?,
+            ),
         };
     }
     c.validate()?;
@@ -81,7 +116,9 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
                 eprintln!("second Ctrl-C: exiting without a final checkpoint");
                 std::process::exit(130);
             }
-            eprintln!("\nstopping after this update (a checkpoint will be written; Ctrl-C again to abort)");
+            eprintln!(
+                "\nstopping after this update (a checkpoint will be written; Ctrl-C again to abort)"
+            );
         })
         .context("installing the Ctrl-C handler")?;
     }
@@ -89,10 +126,35 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
     let (mut t, mut dir) = if let Some(resume) = &a.resume {
         let mut ids: Vec<&str> = ENV_IDS.to_vec();
         ids.extend([
-            "preset", "curiosity", "policy", "lr", "adam_beta1", "adam_beta2", "adam_eps", "gamma", "gae_lambda",
-            "entropy_coef", "value_coef", "policy_weight", "icm_scale", "beta", "eta", "loss_scale", "grad_clip",
-            "reward_clip", "forward_trains_encoder", "noise_loc", "noise_scale", "encoder_chunk",
-            "update_env_chunk", "envs", "rollout", "seed", "out", "init", "init_parts",
+            "preset",
+            "curiosity",
+            "policy",
+            "lr",
+            "adam_beta1",
+            "adam_beta2",
+            "adam_eps",
+            "gamma",
+            "gae_lambda",
+            "entropy_coef",
+            "value_coef",
+            "policy_weight",
+            "icm_scale",
+            "beta",
+            "eta",
+            "loss_scale",
+            "grad_clip",
+            "reward_clip",
+            "forward_trains_encoder",
+            "noise_loc",
+            "noise_scale",
+            "encoder_chunk",
+            "update_env_chunk",
+            "envs",
+            "rollout",
+            "seed",
+            "out",
+            "init",
+            "init_parts",
         ]);
         let bad = given(m, &ids);
         if !bad.is_empty() {
@@ -125,7 +187,11 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
         let env = a.env.to_config();
         let learner = learner_config(&a.learner, env.kind)?;
         let backend = Backend::resolve(a.backend, false)?;
-        let num_envs = a.envs.unwrap_or(if matches!(backend, Backend::Wgpu(_)) { 4096 } else { 32 });
+        let num_envs = a.envs.unwrap_or(if matches!(backend, Backend::Wgpu(_)) {
+            4096
+        } else {
+            32
+        });
         let cfg = TrainConfig {
             env,
             num_envs,
@@ -141,7 +207,8 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
         let mut t = Trainer::new(cfg, backend)?;
         if let Some(init) = &a.init {
             let ckpt = run_dir::resolve_checkpoint(init)?;
-            t.init_from(&ckpt, &a.init_parts).with_context(|| format!("--init {}", ckpt.display()))?;
+            t.init_from(&ckpt, &a.init_parts)
+                .with_context(|| format!("--init {}", ckpt.display()))?;
         }
         let out = a.out.clone().unwrap_or_else(|| {
             a.runs_dir.join(run_dir::default_run_name(
@@ -196,7 +263,11 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
     let last = run_dir::list_checkpoints(&dir.path)?.pop();
     match result {
         Ok(Outcome::Finished) => {
-            eprintln!("finished {} steps; run directory {}", t.progress.global_step, dir.path.display());
+            eprintln!(
+                "finished {} steps; run directory {}",
+                t.progress.global_step,
+                dir.path.display()
+            );
             Ok(())
         }
         Ok(Outcome::Stopped) => {
@@ -217,9 +288,16 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
 fn eval(a: cli::EvalArgs, m: &ArgMatches) -> Result<()> {
     let backend = Backend::resolve(a.backend, false)?;
     let (policy, label, mut env) = if a.random {
-        (gpucur::eval::EvalPolicy::Random, "random".to_string(), a.env.to_config())
+        (
+            gpucur::eval::EvalPolicy::Random,
+            "random".to_string(),
+            a.env.to_config(),
+        )
     } else {
-        let path = a.checkpoint.as_ref().expect("clap requires --checkpoint without --random");
+        let path = a
+            .checkpoint
+            .as_ref()
+            .expect("clap requires --checkpoint without --random");
         let ckpt = run_dir::resolve_checkpoint(path)?;
         let c = Container::read(&ckpt)?;
         let cfg = gpucur::train::trainer::load_config(&c, &ckpt)?;
@@ -243,7 +321,10 @@ fn eval(a: cli::EvalArgs, m: &ArgMatches) -> Result<()> {
             }
         }
         (
-            gpucur::eval::EvalPolicy::Learner { learner: Box::new(learner), greedy: a.greedy },
+            gpucur::eval::EvalPolicy::Learner {
+                learner: Box::new(learner),
+                greedy: a.greedy,
+            },
             format!("checkpoint {}", ckpt.display()),
             env,
         )
@@ -260,15 +341,26 @@ fn eval(a: cli::EvalArgs, m: &ArgMatches) -> Result<()> {
     println!("policy           {}", r.policy);
     println!("env / task       {} / {}", r.env, r.task);
     println!("episodes         {}", r.episodes);
-    println!("success rate     {:.3} ± {:.3}", r.success_rate, r.success_stderr);
-    println!("return           {:.3} ± {:.3}", r.return_mean, r.return_stderr);
+    println!(
+        "success rate     {:.3} ± {:.3}",
+        r.success_rate, r.success_stderr
+    );
+    println!(
+        "return           {:.3} ± {:.3}",
+        r.return_mean, r.return_stderr
+    );
     println!("length (steps)   {:.1}", r.length_mean);
     if let Some(v) = r.rooms_visited_mean {
         println!("rooms visited    {v:.2}");
     }
-    if let (Some(m), Some(se), Some(b)) = (r.distance_mean, r.distance_stderr, r.distance_beyond_pct) {
+    if let (Some(m), Some(se), Some(b)) =
+        (r.distance_mean, r.distance_stderr, r.distance_beyond_pct)
+    {
         println!("distance         {m:.1} ± {se:.1}");
-        println!("beyond 200/400/600   {:.1}% / {:.1}% / {:.1}%", b[0], b[1], b[2]);
+        println!(
+            "beyond 200/400/600   {:.1}% / {:.1}% / {:.1}%",
+            b[0], b[1], b[2]
+        );
     }
     Ok(())
 }
@@ -282,7 +374,12 @@ fn bench_train(a: cli::BenchTrainArgs) -> Result<()> {
         bail!("--updates must be at least 1");
     }
     if !a.json {
-        println!("bench train: {} {} on {}", env.kind, env.task_label(), backend.describe());
+        println!(
+            "bench train: {} {} on {}",
+            env.kind,
+            env.task_label(),
+            backend.describe()
+        );
         println!(
             "{:>6} {:>4} {:>9} {:>14} {:>8} {:>10} {:>8}",
             "envs", "T", "seconds", "agent_steps/s", "env %", "infer %", "update %"

@@ -2,8 +2,8 @@
 //! this process, so ratios between rows of one run are meaningful; nothing here is a test.
 
 pub mod env;
-pub mod train;
 pub mod learn;
+pub mod train;
 
 /// Seconds of CPU time this process has used (all threads: lavapipe's and burn's workers too).
 pub fn process_cpu_seconds() -> f64 {

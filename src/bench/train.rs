@@ -2,9 +2,9 @@
 
 use std::time::Instant;
 
+use crate::Result;
 use crate::gpu::Backend;
 use crate::train::{TrainConfig, Trainer};
-use crate::Result;
 
 /// One measured configuration.
 #[derive(Debug, Clone, serde::Serialize)]

@@ -157,12 +157,18 @@ pub trait VecEnv: Send {
     /// Everything needed to continue exactly where this batch is (per-env state, observation
     /// stacks, last step outputs, pending summaries), for checkpoints.
     fn save_state(&mut self) -> Result<Vec<u8>> {
-        Err(crate::Error::Usage(format!("the {} env cannot save its state yet", self.spec().kind)))
+        Err(crate::Error::Usage(format!(
+            "the {} env cannot save its state yet",
+            self.spec().kind
+        )))
     }
     /// Restore what [`VecEnv::save_state`] wrote (same env kind, config and batch size).
     fn load_state(&mut self, bytes: &[u8]) -> Result<()> {
         let _ = bytes;
-        Err(crate::Error::Usage(format!("the {} env cannot load a saved state yet", self.spec().kind)))
+        Err(crate::Error::Usage(format!(
+            "the {} env cannot load a saved state yet",
+            self.spec().kind
+        )))
     }
     /// The device side of this env, when it runs on wgpu.
     fn as_device(&mut self) -> Option<&mut dyn DeviceEnv> {

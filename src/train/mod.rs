@@ -60,8 +60,16 @@ pub fn episode_means(eps: &[EpisodeSummary], kind: EnvKind) -> [Option<f64>; 5] 
         mean(it().map(|e| e.episode_return as f64)),
         mean(it().map(|e| e.success() as u8 as f64)),
         mean(it().map(|e| e.length as f64)),
-        if kind == EnvKind::Maze { mean(it().map(|e| e.metric as f64)) } else { None },
-        if kind == EnvKind::Platformer { mean(it().map(|e| e.metric as f64)) } else { None },
+        if kind == EnvKind::Maze {
+            mean(it().map(|e| e.metric as f64))
+        } else {
+            None
+        },
+        if kind == EnvKind::Platformer {
+            mean(it().map(|e| e.metric as f64))
+        } else {
+            None
+        },
     ]
 }
 
@@ -118,9 +126,12 @@ pub fn config_json(t: &Trainer) -> serde_json::Value {
 
 /// The resolved config stored in a run directory's `config.json`.
 pub fn config_from_json(v: &serde_json::Value, path: &Path) -> Result<TrainConfig> {
-    serde_json::from_value(v.get("config").cloned().unwrap_or(serde_json::Value::Null)).map_err(|e| {
-        crate::Error::Json { path: path.join("config.json"), source: e }
-    })
+    serde_json::from_value(v.get("config").cloned().unwrap_or(serde_json::Value::Null)).map_err(
+        |e| crate::Error::Json {
+            path: path.join("config.json"),
+            source: e,
+        },
+    )
 }
 
 fn save(t: &mut Trainer, dir: &RunDir, elapsed: f64) -> Result<PathBuf> {

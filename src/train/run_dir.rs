@@ -42,7 +42,10 @@ impl RunDir {
             )));
         }
         io(path, fs::create_dir_all(path.join("checkpoints")))?;
-        write_atomic(&path.join("config.json"), serde_json::to_string_pretty(config).unwrap().as_bytes())?;
+        write_atomic(
+            &path.join("config.json"),
+            serde_json::to_string_pretty(config).unwrap().as_bytes(),
+        )?;
         Self::open_metrics(path)
     }
 
@@ -50,14 +53,20 @@ impl RunDir {
     pub fn open(path: &Path) -> Result<(RunDir, serde_json::Value)> {
         let cfg_path = path.join("config.json");
         let text = io(&cfg_path, fs::read_to_string(&cfg_path))?;
-        let cfg = serde_json::from_str(&text).map_err(|e| Error::Json { path: cfg_path.clone(), source: e })?;
+        let cfg = serde_json::from_str(&text).map_err(|e| Error::Json {
+            path: cfg_path.clone(),
+            source: e,
+        })?;
         Ok((Self::open_metrics(path)?, cfg))
     }
 
     fn open_metrics(path: &Path) -> Result<RunDir> {
         let mp = path.join("metrics.jsonl");
         let f = io(&mp, OpenOptions::new().create(true).append(true).open(&mp))?;
-        Ok(RunDir { path: path.to_path_buf(), metrics: BufWriter::new(f) })
+        Ok(RunDir {
+            path: path.to_path_buf(),
+            metrics: BufWriter::new(f),
+        })
     }
 
     /// Append one metrics row and flush it to the file.
@@ -78,7 +87,10 @@ impl RunDir {
                 Ok(v) => v,
                 Err(_) => continue, // a row cut off by a crash
             };
-            if v.get("global_step").and_then(|g| g.as_u64()).is_some_and(|g| g <= global_step) {
+            if v.get("global_step")
+                .and_then(|g| g.as_u64())
+                .is_some_and(|g| g <= global_step)
+            {
                 kept.push_str(line);
                 kept.push('\n');
             }
@@ -90,7 +102,9 @@ impl RunDir {
 
     /// The checkpoint file for update `update`.
     pub fn checkpoint_path(&self, update: u64) -> PathBuf {
-        self.path.join("checkpoints").join(format!("ckpt_{update:09}.bin"))
+        self.path
+            .join("checkpoints")
+            .join(format!("ckpt_{update:09}.bin"))
     }
 
     /// Write a checkpoint atomically and prune old ones.
@@ -131,10 +145,16 @@ pub fn resolve_checkpoint(path: &Path) -> Result<PathBuf> {
     }
     if path.is_dir() {
         return list_checkpoints(path)?.pop().ok_or_else(|| {
-            Error::config(format!("{} holds no checkpoint (no checkpoints/ckpt_*.bin)", path.display()))
+            Error::config(format!(
+                "{} holds no checkpoint (no checkpoints/ckpt_*.bin)",
+                path.display()
+            ))
         });
     }
-    Err(Error::config(format!("{}: no such checkpoint file or run directory", path.display())))
+    Err(Error::config(format!(
+        "{}: no such checkpoint file or run directory",
+        path.display()
+    )))
 }
 
 /// Write `bytes` to `path` through a temporary file in the same directory and a rename, so a
@@ -174,13 +194,19 @@ impl Container {
 
     /// A section by name.
     pub fn get(&self, name: &str) -> Option<&[u8]> {
-        self.sections.iter().find(|(n, _)| n == name).map(|(_, b)| b.as_slice())
+        self.sections
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, b)| b.as_slice())
     }
 
     /// A section by name, or an error naming the file and the section.
     pub fn require(&self, name: &str, path: &Path) -> Result<&[u8]> {
         self.get(name).ok_or_else(|| {
-            Error::config(format!("{}: checkpoint has no {name:?} section", path.display()))
+            Error::config(format!(
+                "{}: checkpoint has no {name:?} section",
+                path.display()
+            ))
         })
     }
 
@@ -201,7 +227,12 @@ impl Container {
 
     /// Parse; errors name the file and what is wrong.
     pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Container> {
-        let bad = |what: &str| Error::config(format!("{}: not a gpucur checkpoint ({what})", path.display()));
+        let bad = |what: &str| {
+            Error::config(format!(
+                "{}: not a gpucur checkpoint ({what})",
+                path.display()
+            ))
+        };
         let mut r = bytes;
         let mut take = |n: usize| -> Result<&[u8]> {
             if r.len() < n {
@@ -233,7 +264,10 @@ impl Container {
     /// Read a container file.
     pub fn read(path: &Path) -> Result<Container> {
         let mut bytes = Vec::new();
-        io(path, File::open(path).and_then(|mut f| f.read_to_end(&mut bytes)))?;
+        io(
+            path,
+            File::open(path).and_then(|mut f| f.read_to_end(&mut bytes)),
+        )?;
         Self::from_bytes(&bytes, path)
     }
 }
@@ -250,7 +284,11 @@ mod tests {
         let b = c.to_bytes();
         assert_eq!(Container::from_bytes(&b, Path::new("x")).unwrap(), c);
         let e = Container::from_bytes(&b[..b.len() - 1], Path::new("x.bin")).unwrap_err();
-        assert!(e.to_string().contains("x.bin: not a gpucur checkpoint (truncated)"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("x.bin: not a gpucur checkpoint (truncated)"),
+            "{e}"
+        );
         let e = Container::from_bytes(b"NOTMAGIC....", Path::new("y")).unwrap_err();
         assert!(e.to_string().contains("bad magic"), "{e}");
     }

@@ -17,8 +17,9 @@ use crate::env::{EpisodeSummary, VecEnv, make_env, rng};
 use crate::error::{Error, Result};
 use crate::gpu::Backend;
 use crate::interop;
-use crate::learner::{Learner, Part, PolicyState, RolloutBuilder, UpdateStats, episode_starts};
+use crate::learner::{Learner, Part, RolloutBuilder, UpdateStats, episode_starts};
 use crate::model::obs::{OBS_WORDS, packed_from_bytes};
+use crate::model::policy::PolicyState;
 use crate::train::config::TrainConfig;
 use crate::train::run_dir::Container;
 
@@ -130,7 +131,10 @@ impl EnvDriver {
             let a: Vec<u32> = a.into_iter().map(|v| v as u32).collect();
             self.env.step(&a)?;
             let view = self.env.step_view()?;
-            let rew = Tensor::<1>::from_data(TensorData::new(view.rewards.to_vec(), [n]), (&dev, DType::F32));
+            let rew = Tensor::<1>::from_data(
+                TensorData::new(view.rewards.to_vec(), [n]),
+                (&dev, DType::F32),
+            );
             let to_int = |v: &[u32]| {
                 Tensor::<1, Int>::from_data(
                     TensorData::new(v.iter().map(|x| *x as i32).collect::<Vec<i32>>(), [n]),
@@ -143,7 +147,6 @@ impl EnvDriver {
             Ok((rew, term, trunc, obs))
         }
     }
-
 }
 
 /// Rollout collection and updates for one run.
@@ -191,7 +194,12 @@ impl Trainer {
         let env = make_env(&cfg.env, &backend, cfg.num_envs)?;
         let device = burn_device(&backend)?;
         let num_actions = env.spec().num_actions;
-        let learner = Learner::new(cfg.learner.clone(), num_actions, device.clone(), cfg.seed as u64)?;
+        let learner = Learner::new(
+            cfg.learner.clone(),
+            num_actions,
+            device.clone(),
+            cfg.seed as u64,
+        )?;
         let mut t = Trainer::assemble(cfg, backend, device, env, learner)?;
         t.driver.env.reset(t.cfg.seed)?;
         t.obs = t.driver.read_obs()?;
@@ -245,7 +253,10 @@ impl Trainer {
         let r = self.learner.load_parts(&tmp, parts);
         let _ = std::fs::remove_file(&tmp);
         r.map_err(|e| match e {
-            Error::Usage(m) => Error::Usage(m.replace(&tmp.display().to_string(), &checkpoint.display().to_string())),
+            Error::Usage(m) => Error::Usage(m.replace(
+                &tmp.display().to_string(),
+                &checkpoint.display().to_string(),
+            )),
             other => other,
         })
     }
@@ -272,7 +283,9 @@ impl Trainer {
         for t in 0..t_len {
             let t0 = Instant::now();
             let seed = sample_seed(self.cfg.seed, self.progress.update, t);
-            let out = self.learner.act(self.obs.clone(), self.state.clone(), seed)?;
+            let out = self
+                .learner
+                .act(self.obs.clone(), self.state.clone(), seed)?;
             self.sync()?;
             let t1 = Instant::now();
             let (rew, term, trunc, next) = self.driver.env_step(&out.actions)?;
@@ -300,15 +313,26 @@ impl Trainer {
             }
             self.recent.push_back(*s);
         }
-        Ok(UpdateReport { stats, finished, progress: self.progress.clone(), timing })
+        Ok(UpdateReport {
+            stats,
+            finished,
+            progress: self.progress.clone(),
+            timing,
+        })
     }
 
     /// Everything needed to continue this run exactly: config, counters, learner, envs,
     /// policy state.
     pub fn checkpoint(&mut self) -> Result<Container> {
         let mut c = Container::default();
-        c.put("config", serde_json::to_vec(&self.cfg).expect("config serialises"));
-        c.put("progress", serde_json::to_vec(&self.progress).expect("progress serialises"));
+        c.put(
+            "config",
+            serde_json::to_vec(&self.cfg).expect("config serialises"),
+        );
+        c.put(
+            "progress",
+            serde_json::to_vec(&self.progress).expect("progress serialises"),
+        );
         let tmp = std::env::temp_dir().join(format!("gpucur-ckpt-{}.bin", std::process::id()));
         self.learner.save(&tmp)?;
         let bytes = std::fs::read(&tmp).map_err(|e| Error::io(&tmp, e));
@@ -322,14 +346,18 @@ impl Trainer {
     /// Continue from a checkpoint written by [`Trainer::checkpoint`], on `backend`.
     pub fn restore(c: &Container, path: &Path, backend: Backend) -> Result<Trainer> {
         let cfg = load_config(c, path)?;
-        let progress: Progress = serde_json::from_slice(c.require("progress", path)?)
-            .map_err(|e| Error::Json { path: path.to_path_buf(), source: e })?;
+        let progress: Progress =
+            serde_json::from_slice(c.require("progress", path)?).map_err(|e| Error::Json {
+                path: path.to_path_buf(),
+                source: e,
+            })?;
         let mut env = make_env(&cfg.env, &backend, cfg.num_envs)?;
         env.load_state(c.require("env", path)?)?;
         let device = burn_device(&backend)?;
         let learner = load_learner(c, path, device.clone())?;
         let mut t = Trainer::assemble(cfg, backend, device, env, learner)?;
-        t.state = policy_state_from_bytes(c.require("policy_state", path)?, &t.state, &t.device, path)?;
+        t.state =
+            policy_state_from_bytes(c.require("policy_state", path)?, &t.state, &t.device, path)?;
         t.progress = progress;
         t.obs = t.driver.read_obs()?;
         Ok(t)
@@ -347,8 +375,10 @@ pub fn load_learner(c: &Container, path: &Path, device: Device) -> Result<Learne
 
 /// The training config stored in a checkpoint.
 pub fn load_config(c: &Container, path: &Path) -> Result<TrainConfig> {
-    serde_json::from_slice(c.require("config", path)?)
-        .map_err(|e| Error::Json { path: path.to_path_buf(), source: e })
+    serde_json::from_slice(c.require("config", path)?).map_err(|e| Error::Json {
+        path: path.to_path_buf(),
+        source: e,
+    })
 }
 
 /// `h` then `c`, little-endian f32 (empty for the feed-forward policy).
@@ -368,7 +398,12 @@ fn policy_state_bytes(s: &PolicyState) -> Result<Vec<u8>> {
     Ok(out)
 }
 
-fn policy_state_from_bytes(bytes: &[u8], like: &PolicyState, device: &Device, path: &Path) -> Result<PolicyState> {
+fn policy_state_from_bytes(
+    bytes: &[u8],
+    like: &PolicyState,
+    device: &Device,
+    path: &Path,
+) -> Result<PolicyState> {
     match &like.lstm {
         None if bytes.is_empty() => Ok(PolicyState { lstm: None }),
         Some((h, _)) => {
@@ -381,10 +416,17 @@ fn policy_state_from_bytes(bytes: &[u8], like: &PolicyState, device: &Device, pa
                     2 * n * d * 4
                 )));
             }
-            let vals: Vec<f32> = bytes.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
+            let vals: Vec<f32> = bytes
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+                .collect();
             let (hv, cv) = vals.split_at(n * d);
-            let mk = |v: &[f32]| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [n, d]), (device, DType::F32));
-            Ok(PolicyState { lstm: Some((mk(hv), mk(cv))) })
+            let mk = |v: &[f32]| {
+                Tensor::<2>::from_data(TensorData::new(v.to_vec(), [n, d]), (device, DType::F32))
+            };
+            Ok(PolicyState {
+                lstm: Some((mk(hv), mk(cv))),
+            })
         }
         None => Err(Error::config(format!(
             "{}: the checkpoint holds an LSTM state but the policy is feed-forward",

@@ -320,3 +320,38 @@ impl DeviceEnv for GpuMaze {
         RING_STEPS
     }
 }
+
+impl GpuMaze {
+    /// Everything a checkpoint needs, read from the device (the ring must be drained first).
+    pub fn snapshot(&self) -> Result<super::Snapshot> {
+        let (rewards, terminated, truncated) = self.read_step_outputs()?;
+        Ok(super::Snapshot {
+            states: self.read_states()?,
+            views: self.read_views()?,
+            obs: self.read_obs()?,
+            final_obs: self
+                .ctx
+                .read(&self.final_obs, 0, self.n as u64 * OBS_BYTES as u64)?,
+            rewards,
+            terminated,
+            truncated,
+        })
+    }
+
+    /// Put a snapshot back on the device (params as at the snapshot; the ring is cleared).
+    pub fn restore(&mut self, params: &MazeParams, s: &super::Snapshot) -> Result<()> {
+        self.params = *params;
+        let c = &self.ctx;
+        c.write(&self.params_buf, 0, bytemuck::bytes_of(params));
+        c.write(&self.states, 0, bytemuck::cast_slice(&s.states));
+        c.write(&self.views, 0, bytemuck::cast_slice(&s.views));
+        c.write(&self.obs, 0, &s.obs);
+        c.write(&self.final_obs, 0, &s.final_obs);
+        c.write(&self.rewards, 0, bytemuck::cast_slice(&s.rewards));
+        c.write(&self.terminated, 0, bytemuck::cast_slice(&s.terminated));
+        c.write(&self.truncated, 0, bytemuck::cast_slice(&s.truncated));
+        c.write(&self.ring, 0, &[0u8; 4]);
+        self.steps_since_take = 0;
+        c.wait()
+    }
+}

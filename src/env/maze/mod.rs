@@ -330,6 +330,35 @@ impl Setup {
     }
 }
 
+/// The complete per-env arrays of a batch (both paths hold the same ones), for checkpoints.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Snapshot {
+    /// Per-env states.
+    pub states: Vec<MazeState>,
+    /// Per-env views of the last step.
+    pub views: Vec<MazeView>,
+    /// Observations.
+    pub obs: Vec<u8>,
+    /// Final observations.
+    pub final_obs: Vec<u8>,
+    /// Rewards of the last step.
+    pub rewards: Vec<f32>,
+    /// Terminated flags of the last step.
+    pub terminated: Vec<u32>,
+    /// Truncated flags of the last step.
+    pub truncated: Vec<u32>,
+}
+
+const SNAPSHOT_PARTS: [&str; 7] = [
+    "states",
+    "views",
+    "obs",
+    "final_obs",
+    "rewards",
+    "terminated",
+    "truncated",
+];
+
 enum Imp {
     Cpu(Box<cpu::CpuMaze>),
     Gpu(Box<gpu::GpuMaze>),
@@ -526,6 +555,106 @@ impl VecEnv for MazeEnv {
 
     fn state_bytes(&mut self) -> Result<Vec<u8>> {
         Ok(bytemuck::cast_slice(&self.states()?).to_vec())
+    }
+
+    fn save_state(&mut self) -> Result<Vec<u8>> {
+        self.check_reset()?;
+        // Drain the ring into `pending` so the snapshot holds every unread summary.
+        if let Imp::Gpu(g) = &mut self.imp {
+            let got = g.take_ring()?;
+            self.pending.extend(got);
+        }
+        let snap = match &mut self.imp {
+            Imp::Cpu(c) => {
+                self.pending.append(&mut c.ring);
+                Snapshot {
+                    states: c.state.clone(),
+                    views: c.views.clone(),
+                    obs: c.obs.clone(),
+                    final_obs: c.final_obs.clone(),
+                    rewards: c.rewards.clone(),
+                    terminated: c.terminated.clone(),
+                    truncated: c.truncated.clone(),
+                }
+            }
+            Imp::Gpu(g) => g.snapshot()?,
+        };
+        let mut out = crate::train::run_dir::Container::default();
+        out.put("kind", b"maze".to_vec());
+        out.put("params", bytemuck::bytes_of(&self.params).to_vec());
+        out.put("pending", bytemuck::cast_slice(&self.pending).to_vec());
+        let parts: [Vec<u8>; 7] = [
+            bytemuck::cast_slice(&snap.states).to_vec(),
+            bytemuck::cast_slice(&snap.views).to_vec(),
+            snap.obs,
+            snap.final_obs,
+            bytemuck::cast_slice(&snap.rewards).to_vec(),
+            bytemuck::cast_slice(&snap.terminated).to_vec(),
+            bytemuck::cast_slice(&snap.truncated).to_vec(),
+        ];
+        for (name, bytes) in SNAPSHOT_PARTS.iter().zip(parts) {
+            out.put(name, bytes);
+        }
+        Ok(out.to_bytes())
+    }
+
+    fn load_state(&mut self, bytes: &[u8]) -> Result<()> {
+        let here = std::path::Path::new("<env state>");
+        let c = crate::train::run_dir::Container::from_bytes(bytes, here)?;
+        if c.require("kind", here)? != b"maze" {
+            return Err(Error::config("the saved env state is not a maze's"));
+        }
+        let params: MazeParams = bytemuck::try_pod_read_unaligned(c.require("params", here)?)
+            .map_err(|_| Error::config("saved maze params have the wrong size"))?;
+        let mut expect = self.params;
+        expect.seed = params.seed;
+        if bytemuck::bytes_of(&expect) != bytemuck::bytes_of(&params) {
+            return Err(Error::config(
+                "the saved maze state was made with other env settings (map, task, repeat, \
+                 time limit or number of envs differ)",
+            ));
+        }
+        let n = self.spec.num_envs;
+        let sized = |name: &str, unit: usize| -> Result<&[u8]> {
+            let b = c.require(name, here)?;
+            if b.len() != n * unit {
+                return Err(Error::config(format!(
+                    "saved maze {name}: {} bytes, expected {} for {n} envs",
+                    b.len(),
+                    n * unit
+                )));
+            }
+            Ok(b)
+        };
+        let snap = Snapshot {
+            states: bytemuck::pod_collect_to_vec(sized(
+                "states",
+                std::mem::size_of::<MazeState>(),
+            )?),
+            views: bytemuck::pod_collect_to_vec(sized("views", std::mem::size_of::<MazeView>())?),
+            obs: sized("obs", OBS_BYTES)?.to_vec(),
+            final_obs: sized("final_obs", OBS_BYTES)?.to_vec(),
+            rewards: bytemuck::pod_collect_to_vec(sized("rewards", 4)?),
+            terminated: bytemuck::pod_collect_to_vec(sized("terminated", 4)?),
+            truncated: bytemuck::pod_collect_to_vec(sized("truncated", 4)?),
+        };
+        self.pending = bytemuck::pod_collect_to_vec(c.require("pending", here)?);
+        self.params = params;
+        match &mut self.imp {
+            Imp::Cpu(cm) => {
+                cm.state = snap.states;
+                cm.views = snap.views;
+                cm.obs = snap.obs;
+                cm.final_obs = snap.final_obs;
+                cm.rewards = snap.rewards;
+                cm.terminated = snap.terminated;
+                cm.truncated = snap.truncated;
+                cm.ring.clear();
+            }
+            Imp::Gpu(g) => g.restore(&params, &snap)?,
+        }
+        self.reset_done = true;
+        Ok(())
     }
 
     fn as_device(&mut self) -> Option<&mut dyn crate::env::DeviceEnv> {

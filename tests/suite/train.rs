@@ -1,0 +1,421 @@
+//! The training loop (issue 4): run directories, checkpoints, resume, the device path's
+//! host reads, eval, and the CLI's bad-input cases.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::atomic::AtomicBool;
+
+use burn::tensor::{Int, Tensor};
+use gpucur::algo::{Curiosity, LearnerConfig, Preset};
+use gpucur::env::{EnvConfig, EnvKind};
+use gpucur::gpu::{Backend, BackendChoice};
+use gpucur::model::ModelConfig;
+use gpucur::model::policy::PolicyKind;
+use gpucur::train::run_dir::{self, Container, RunDir};
+use gpucur::train::{self, TrainConfig, Trainer};
+
+fn tmp(name: &str) -> PathBuf {
+    let p = std::env::temp_dir().join(format!("gpucur-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&p);
+    p
+}
+
+/// A small but complete configuration: the maze's dense task, a narrow network.
+fn small(num_envs: usize, rollout: usize, updates: u64) -> TrainConfig {
+    let mut learner = LearnerConfig::preset_with(Preset::Reference, EnvKind::Maze, Curiosity::Icm);
+    learner.policy = PolicyKind::Lstm;
+    learner.model = ModelConfig {
+        channels: 8,
+        lstm_hidden: 32,
+        ff_hidden: 32,
+        icm_hidden: 32,
+    };
+    TrainConfig {
+        env: EnvConfig {
+            task: "dense".into(),
+            timeout_tics: Some(120),
+            ..EnvConfig::default()
+        },
+        num_envs,
+        total_steps: updates * (num_envs * rollout) as u64,
+        rollout,
+        seed: 7,
+        backend: BackendChoice::Cpu,
+        preset: Preset::Reference,
+        learner,
+        checkpoint_every: 0,
+        checkpoint_minutes: 0.0,
+    }
+}
+
+/// The policy's logits and values on a fixed batch of observations (the current ones).
+fn outputs(t: &mut Trainer) -> Vec<f32> {
+    let obs = t.driver.read_obs().unwrap();
+    let n = t.cfg.num_envs;
+    let state = t.learner.initial_state(n);
+    let (out, _) = t.learner.evaluate(obs, state).unwrap();
+    let mut v: Vec<f32> = out.logits.into_data().try_into_vec_as::<f32>().unwrap();
+    v.extend(out.value.into_data().try_into_vec_as::<f32>().unwrap());
+    v
+}
+
+fn stats_key(r: &train::UpdateReport) -> Vec<u32> {
+    let s = &r.stats;
+    [
+        s.total_loss,
+        s.policy_loss,
+        s.value_loss,
+        s.inverse_loss,
+        s.forward_loss,
+        s.entropy,
+        s.intrinsic_reward,
+    ]
+    .iter()
+    .map(|x| x.to_bits())
+    .collect()
+}
+
+#[test]
+fn short_cpu_run_writes_config_metrics_and_a_checkpoint_eval_loads() {
+    let dir = tmp("run");
+    let mut t = Trainer::new(small(4, 5, 4), Backend::Cpu).unwrap();
+    let mut rd = RunDir::create(&dir, &train::config_json(&t)).unwrap();
+    let stop = AtomicBool::new(false);
+    let mut seen = 0;
+    let outcome = train::run(&mut t, &mut rd, &stop, &mut |_, _| seen += 1).unwrap();
+    assert_eq!(outcome, train::Outcome::Finished);
+    assert_eq!(seen, 4);
+
+    // config.json: the resolved config, version, backend, adapter.
+    let cfg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("config.json")).unwrap()).unwrap();
+    for key in ["gpucur_version", "backend", "adapter", "config", "env_spec"] {
+        assert!(cfg.get(key).is_some(), "config.json lacks {key}");
+    }
+    let back = train::config_from_json(&cfg, &dir).unwrap();
+    assert_eq!(back, t.cfg);
+
+    // metrics.jsonl: one row per update, the stable names, increasing global_step.
+    let rows: Vec<serde_json::Value> = std::fs::read_to_string(dir.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(rows.len(), 4);
+    for (i, row) in rows.iter().enumerate() {
+        for name in train::METRIC_NAMES {
+            assert!(row.get(*name).is_some(), "row {i} lacks {name}");
+        }
+        assert_eq!(row["global_step"].as_u64().unwrap(), (i as u64 + 1) * 20);
+        assert!(row["losses/inverse"].as_f64().unwrap() > 0.0);
+    }
+
+    // Checkpoints: the initial one and the final one; save → load gives identical outputs.
+    let ckpts = run_dir::list_checkpoints(&dir).unwrap();
+    assert_eq!(ckpts.len(), 2, "{ckpts:?}");
+    let latest = run_dir::resolve_checkpoint(&dir).unwrap();
+    assert_eq!(latest, rd.checkpoint_path(4));
+    let c = Container::read(&latest).unwrap();
+    let mut back = Trainer::restore(&c, &latest, Backend::Cpu).unwrap();
+    assert_eq!(back.progress, t.progress);
+    assert_eq!(outputs(&mut back), outputs(&mut t));
+    assert_eq!(
+        back.driver.env.state_bytes().unwrap(),
+        t.driver.env.state_bytes().unwrap()
+    );
+
+    // eval loads the run directory (its latest checkpoint).
+    let learner =
+        gpucur::train::trainer::load_learner(&c, &latest, burn::tensor::Device::flex()).unwrap();
+    let policy = gpucur::eval::EvalPolicy::Learner {
+        learner: Box::new(learner),
+        greedy: false,
+    };
+    let r =
+        gpucur::eval::evaluate(&policy, "test".into(), &t.cfg.env, &Backend::Cpu, 6, 3, 1).unwrap();
+    assert_eq!(r.episodes, 6);
+    assert!(
+        r.length_mean > 0.0 && r.length_mean <= 30.0,
+        "{}",
+        r.length_mean
+    );
+    assert!(r.rooms_visited_mean.unwrap() >= 1.0);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn resume_equals_uninterrupted() {
+    let mut cfg = small(3, 4, 6);
+    cfg.env.timeout_tics = Some(40);
+    // Uninterrupted: six updates.
+    let mut a = Trainer::new(cfg.clone(), Backend::Cpu).unwrap();
+    let ra: Vec<_> = (0..6).map(|_| a.update_once().unwrap()).collect();
+    // Interrupted after three: checkpoint to bytes, drop everything, restore, three more.
+    let mut b = Trainer::new(cfg, Backend::Cpu).unwrap();
+    let mut rb: Vec<_> = (0..3).map(|_| b.update_once().unwrap()).collect();
+    let bytes = b.checkpoint().unwrap().to_bytes();
+    drop(b);
+    let c = Container::from_bytes(&bytes, Path::new("mem")).unwrap();
+    let mut b = Trainer::restore(&c, Path::new("mem"), Backend::Cpu).unwrap();
+    rb.extend((0..3).map(|_| b.update_once().unwrap()));
+    for (i, (x, y)) in ra.iter().zip(&rb).enumerate() {
+        assert_eq!(stats_key(x), stats_key(y), "update {i}");
+        assert_eq!(x.finished, y.finished, "episodes of update {i}");
+        assert_eq!(x.progress.global_step, y.progress.global_step);
+    }
+    assert!(
+        ra.iter().any(|r| !r.finished.is_empty()),
+        "no episode ended: the test would not cover resets"
+    );
+    assert_eq!(
+        a.driver.env.state_bytes().unwrap(),
+        b.driver.env.state_bytes().unwrap()
+    );
+    assert_eq!(outputs(&mut a), outputs(&mut b));
+}
+
+#[test]
+fn wgpu_loop_reads_nothing_per_step_and_matches_the_cpu_envs() {
+    let ctx = crate::common::gpu();
+    let backend = Backend::Wgpu(ctx.clone());
+    // Two rollout lengths: host reads per update must not grow with T.
+    let mut reads = Vec::new();
+    for rollout in [2usize, 6] {
+        let mut cfg = small(4, rollout, 2);
+        cfg.learner.model.channels = 4;
+        let mut t = Trainer::new(cfg, backend.clone()).unwrap();
+        assert_eq!(t.backend.name(), "wgpu");
+        let before = (ctx.host_reads(), ctx.host_read_bytes());
+        for _ in 0..2 {
+            t.update_once().unwrap();
+        }
+        let after = (ctx.host_reads(), ctx.host_read_bytes());
+        reads.push((after.0 - before.0, after.1 - before.1));
+        t.learner.sync().unwrap();
+    }
+    // Per update: the summary ring's counter (and its entries when episodes ended).
+    for (r, bytes) in &reads {
+        assert!(*r <= 2 * 2, "{r} host reads in 2 updates");
+        assert!(
+            *bytes < 4 * 1024,
+            "{bytes} bytes read back: observations came to the host"
+        );
+    }
+    assert_eq!(
+        reads[0].0, reads[1].0,
+        "host reads grew with the rollout length: {reads:?}"
+    );
+}
+
+#[test]
+fn burn_sees_what_the_env_shader_wrote_step_after_step() {
+    // The device loop's observation tensors equal the CPU twin's observations.
+    let ctx = crate::common::gpu();
+    let cfg = small(8, 1, 1);
+    let mut env_cpu = gpucur::env::make_env(&cfg.env, &Backend::Cpu, 8).unwrap();
+    let dev = ctx.burn_device().unwrap();
+    let env_gpu = gpucur::env::make_env(&cfg.env, &Backend::Wgpu(ctx.clone()), 8).unwrap();
+    let mut d = gpucur::train::trainer::EnvDriver::new(env_gpu, dev.clone());
+    env_cpu.reset(3).unwrap();
+    d.env.reset(3).unwrap();
+    let mut obs = d.read_obs().unwrap();
+    for step in 0..40u32 {
+        let words: Vec<i32> = obs.clone().into_data().try_into_vec_as::<i32>().unwrap();
+        let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
+        assert_eq!(
+            bytes,
+            env_cpu.observations().unwrap().to_vec(),
+            "step {step}"
+        );
+        let a: Vec<u32> = (0..8).map(|e| (e + step) % 4).collect();
+        let at = Tensor::<1, Int>::from_data(
+            burn::tensor::TensorData::new(a.iter().map(|x| *x as i32).collect::<Vec<_>>(), [8]),
+            (&dev, burn::tensor::DType::I32),
+        );
+        let (rew, term, trunc, next) = d.env_step(&at).unwrap();
+        env_cpu.step(&a).unwrap();
+        let view = env_cpu.step_view().unwrap();
+        assert_eq!(
+            rew.into_data().try_into_vec_as::<f32>().unwrap(),
+            view.rewards.to_vec()
+        );
+        let ints = |t: Tensor<1, Int>| {
+            t.into_data()
+                .try_into_vec_as::<i32>()
+                .unwrap()
+                .iter()
+                .map(|x| *x as u32)
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(ints(term), view.terminated.to_vec());
+        assert_eq!(ints(trunc), view.truncated.to_vec());
+        obs = next;
+    }
+}
+
+fn gpucur(args: &[&str]) -> (bool, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_gpucur"))
+        .args(args)
+        .output()
+        .unwrap();
+    let err =
+        String::from_utf8_lossy(&out.stderr).to_string() + &String::from_utf8_lossy(&out.stdout);
+    assert!(
+        !err.contains("panicked"),
+        "gpucur {args:?} panicked:\n{err}"
+    );
+    (out.status.success(), err)
+}
+
+#[test]
+fn cli_rejects_bad_input_with_clear_messages() {
+    let dir = tmp("cli");
+    let out = dir.to_str().unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (&["train", "--steps", "1.5"], "\"1.5\" is not a count"),
+        (&["train", "--steps", "lots"], "is not a count"),
+        (
+            &["train", "--envs", "0", "--backend", "cpu", "--out", out],
+            "--envs must be at least 1",
+        ),
+        (&["train", "--curiosity", "magic"], "invalid value 'magic'"),
+        (&["train", "--preset", "fast"], "invalid value 'fast'"),
+        (
+            &["train", "--beta", "1.5", "--backend", "cpu", "--out", out],
+            "beta",
+        ),
+        (
+            &["train", "--lr", "-1", "--backend", "cpu", "--out", out],
+            "lr",
+        ),
+        (
+            &["train", "--reward-clip", "x", "--backend", "cpu"],
+            "--reward-clip",
+        ),
+        (
+            &[
+                "train",
+                "--task",
+                "nowhere",
+                "--backend",
+                "cpu",
+                "--out",
+                out,
+            ],
+            "nowhere",
+        ),
+        (
+            &[
+                "train",
+                "--map",
+                "/no/such.map",
+                "--backend",
+                "cpu",
+                "--out",
+                out,
+            ],
+            "/no/such.map",
+        ),
+        (&["train", "--resume", "/no/such/run"], "/no/such/run"),
+        (
+            &["train", "--resume", out, "--lr", "0.1"],
+            "--lr cannot be changed",
+        ),
+        (
+            &[
+                "train",
+                "--init",
+                "/no/ckpt.bin",
+                "--backend",
+                "cpu",
+                "--out",
+                out,
+            ],
+            "/no/ckpt.bin",
+        ),
+        (&["eval"], "--checkpoint"),
+        (&["eval", "--checkpoint", "/no/such/run"], "/no/such/run"),
+        (
+            &["eval", "--random", "--episodes", "0", "--backend", "cpu"],
+            "--episodes must be at least 1",
+        ),
+        (&["bench", "env", "--envs", "1,x"], "--envs"),
+    ];
+    for (args, want) in cases {
+        let (ok, msg) = gpucur(args);
+        assert!(!ok, "gpucur {args:?} succeeded:\n{msg}");
+        assert!(
+            msg.contains(want),
+            "gpucur {args:?}: expected {want:?} in:\n{msg}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn cli_trains_resumes_and_evaluates() {
+    let dir = tmp("cli-run");
+    let out = dir.to_str().unwrap();
+    let common = [
+        "--backend",
+        "cpu",
+        "--envs",
+        "2",
+        "--rollout",
+        "5",
+        "--task",
+        "dense",
+        "--timeout-tics",
+        "80",
+    ];
+    let mut args = vec!["train", "--steps", "20", "--out", out];
+    args.extend(common);
+    let (ok, msg) = gpucur(&args);
+    assert!(ok, "{msg}");
+    let (ok, msg) = gpucur(&["train", "--out", out, "--backend", "cpu", "--steps", "20"]);
+    assert!(!ok && msg.contains("already holds a run"), "{msg}");
+    let (ok, msg) = gpucur(&[
+        "train",
+        "--resume",
+        out,
+        "--steps",
+        "40",
+        "--backend",
+        "cpu",
+    ]);
+    assert!(ok, "{msg}");
+    let rows = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
+    let steps: Vec<u64> = rows
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["global_step"]
+                .as_u64()
+                .unwrap()
+        })
+        .collect();
+    assert_eq!(steps, vec![10, 20, 30, 40]);
+    let (ok, msg) = gpucur(&[
+        "eval",
+        "--checkpoint",
+        out,
+        "--episodes",
+        "2",
+        "--backend",
+        "cpu",
+        "--json",
+    ]);
+    assert!(ok, "{msg}");
+    let v: serde_json::Value = serde_json::from_str(msg.lines().last().unwrap()).unwrap();
+    for key in [
+        "episodes",
+        "success_rate",
+        "return_mean",
+        "return_stderr",
+        "length_mean",
+        "rooms_visited_mean",
+    ] {
+        assert!(v.get(key).is_some(), "eval --json lacks {key}: {v}");
+    }
+    assert_eq!(v["episodes"], 2);
+    let _ = std::fs::remove_dir_all(&dir);
+}
