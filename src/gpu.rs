@@ -104,6 +104,11 @@ pub struct GpuContext {
     burn: Mutex<Option<burn::tensor::Device>>,
 }
 
+thread_local! {
+    /// Device→host reads made by this thread: (count, bytes).
+    static THREAD_READS: std::cell::Cell<(u64, u64)> = const { std::cell::Cell::new((0, 0)) };
+}
+
 static SHARED: OnceLock<std::result::Result<Arc<GpuContext>, String>> = OnceLock::new();
 
 fn rank(t: wgpu::DeviceType) -> u8 {
@@ -315,6 +320,10 @@ impl GpuContext {
         staging.unmap();
         self.host_reads.fetch_add(1, Ordering::Relaxed);
         self.host_read_bytes.fetch_add(len, Ordering::Relaxed);
+        THREAD_READS.with(|c| {
+            let (n, b) = c.get();
+            c.set((n + 1, b + len));
+        });
         Ok(data)
     }
 
@@ -340,6 +349,12 @@ impl GpuContext {
     /// Number of device→host reads made through [`GpuContext::read`] so far.
     pub fn host_reads(&self) -> u64 {
         self.host_reads.load(Ordering::Relaxed)
+    }
+
+    /// (reads, bytes) made through [`GpuContext::read`] by the calling thread so far, on any
+    /// context: what a loop running on this thread downloaded, whatever other threads do.
+    pub fn thread_reads() -> (u64, u64) {
+        THREAD_READS.with(|c| c.get())
     }
 
     /// Bytes read back through [`GpuContext::read`] so far.

@@ -175,7 +175,7 @@ fn resume_equals_uninterrupted() {
 }
 
 #[test]
-fn wgpu_loop_reads_nothing_per_step_and_matches_the_cpu_envs() {
+fn wgpu_loop_reads_nothing_per_step() {
     let ctx = crate::common::gpu();
     let backend = Backend::Wgpu(ctx.clone());
     // Two rollout lengths: host reads per update must not grow with T.
@@ -185,11 +185,11 @@ fn wgpu_loop_reads_nothing_per_step_and_matches_the_cpu_envs() {
         cfg.learner.model.channels = 4;
         let mut t = Trainer::new(cfg, backend.clone()).unwrap();
         assert_eq!(t.backend.name(), "wgpu");
-        let before = (ctx.host_reads(), ctx.host_read_bytes());
+        let before = gpucur::gpu::GpuContext::thread_reads();
         for _ in 0..2 {
             t.update_once().unwrap();
         }
-        let after = (ctx.host_reads(), ctx.host_read_bytes());
+        let after = gpucur::gpu::GpuContext::thread_reads();
         reads.push((after.0 - before.0, after.1 - before.1));
         t.learner.sync().unwrap();
     }
