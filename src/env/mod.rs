@@ -16,6 +16,7 @@ use std::borrow::Cow;
 use crate::error::Result;
 
 pub mod maze;
+pub mod platformer;
 pub mod rng;
 
 /// Side of one observation frame, in pixels.
@@ -256,7 +257,7 @@ pub fn make_env(
     }
     match cfg.kind {
         EnvKind::Maze => maze::make(cfg, backend, num_envs),
-        EnvKind::Platformer => Err(crate::Error::config("the platformer env is not built yet")),
+        EnvKind::Platformer => platformer::make(cfg, backend, num_envs),
     }
 }
 
@@ -272,7 +273,7 @@ pub fn render_episode(
 ) -> Result<()> {
     match cfg.kind {
         EnvKind::Maze => maze::render_episode(cfg, backend, seed, steps, out),
-        EnvKind::Platformer => Err(crate::Error::config("the platformer env is not built yet")),
+        EnvKind::Platformer => platformer::render_episode(cfg, backend, seed, steps, out),
     }
 }
 

@@ -4,4 +4,6 @@
 
 mod common;
 mod layout;
+mod platformer_golden;
+mod platformer_twin;
 mod rng;
