@@ -7,7 +7,7 @@
 // starts from zeros.
 // Prepended: platformer/types.wgsl. Twin: src/env/platformer/cpu.rs `render_main`.
 
-@group(0) @binding(0) var<uniform> params: PlatParams;
+@group(0) @binding(0) var<storage, read> params: PlatParams;
 @group(0) @binding(1) var<storage, read> states: array<PlatState>;
 @group(0) @binding(2) var<storage, read> level: array<u32>;
 @group(0) @binding(3) var<storage, read> gfx: array<u32>;
@@ -16,11 +16,9 @@
 @group(0) @binding(6) var<storage, read_write> obs: array<u32>;
 @group(0) @binding(7) var<storage, read_write> final_obs: array<u32>;
 
-// Sprites of the state being drawn (x, y, sprite id, mirrored), and those on the current row.
+// Sprites of the state being drawn (x, y, sprite id, mirrored).
 var<private> sprites: array<vec4<i32>, 9>;
 var<private> num_sprites: u32;
-var<private> row_sprites: array<vec4<i32>, 9>;
-var<private> num_row_sprites: u32;
 
 fn gfx_byte(i: u32) -> u32 {
     return (gfx[i >> 2u] >> ((i & 3u) * 8u)) & 0xffu;
@@ -63,28 +61,16 @@ fn collect_sprites(si: u32) {
     num_sprites += 1u;
 }
 
-// Keep the sprites that cover pixel row ya or ya + 1.
-fn select_row_sprites(ya: i32) {
-    num_row_sprites = 0u;
-    for (var k = 0u; k < num_sprites; k++) {
-        let sp = sprites[k];
-        if sp.y <= ya + 1 && ya < sp.y + 16 {
-            row_sprites[num_row_sprites] = sp;
-            num_row_sprites += 1u;
-        }
-    }
-}
-
 // The map's pixel at (wx, wy) with its right, lower and lower-right neighbours, a byte each.
 fn map_quad(wx: i32, wy: i32) -> u32 {
     return gfx[GFX_QUADS + u32(wy) * params.level_w * 16u + u32(wx)];
 }
 
-// Grey of the world pixel (wx, wy): the map, then the row's sprites over it.
+// Grey of the world pixel (wx, wy): the map, then the sprites over it.
 fn pixel(wx: i32, wy: i32) -> u32 {
     var g = map_quad(wx, wy) & 0xffu;
-    for (var k = 0u; k < num_row_sprites; k++) {
-        let sp = row_sprites[k];
+    for (var k = 0u; k < num_sprites; k++) {
+        let sp = sprites[k];
         let dx = wx - sp.x;
         let dy = wy - sp.y;
         if u32(dx) < 16u && u32(dy) < 16u {
@@ -126,12 +112,14 @@ fn render_pair(si: u32, p: u32) -> array<u32, 21> {
             let i = r * FRAME + ox;
             out[i >> 2u] = out[i >> 2u] | (v << ((i & 3u) * 8u));
         }
-        select_row_sprites(ya);
-        for (var k = 0u; k < num_row_sprites; k++) {
-            // Output columns whose taps (s0, s0 + 1) reach the sprite's columns c0..c0 + 15.
-            let c0 = row_sprites[k].x - cam - CROP_X;
+        for (var k = 0u; k < num_sprites; k++) {
+            // Output columns whose taps (s0, s0 + 1) reach the sprite's columns c0..c0 + 15,
+            // none when the sprite is not on rows ya, ya + 1 (an empty loop, not a branch).
+            let sp = sprites[k];
+            let c0 = sp.x - cam - CROP_X;
             let lo = gfx[GFX_INV_X + u32(clamp(c0 - 1, 0, 256))];
-            let hi = gfx[GFX_INV_X + u32(clamp(c0 + 16, 0, 256))];
+            var hi = gfx[GFX_INV_X + u32(clamp(c0 + 16, 0, 256))];
+            hi = select(lo, hi, sp.y <= ya + 1 && ya < sp.y + 16);
             for (var ox = lo; ox < hi; ox++) {
                 let tx = gfx[GFX_TAPS_X + ox];
                 let xa = cam + CROP_X + i32(tx & 0xffffu);

@@ -4,7 +4,7 @@
 // Prepended: common/rng.wgsl, common/io.wgsl, platformer/types.wgsl.
 // Twin: src/env/platformer/cpu.rs (same functions, same order).
 
-@group(0) @binding(0) var<uniform> params: PlatParams;
+@group(0) @binding(0) var<storage, read> params: PlatParams;
 @group(0) @binding(1) var<storage, read_write> states: array<PlatState>;
 @group(0) @binding(2) var<storage, read> actions: array<u32>;
 @group(0) @binding(3) var<storage, read> level: array<u32>;

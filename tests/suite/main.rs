@@ -5,5 +5,8 @@
 mod common;
 mod layout;
 mod platformer_golden;
+mod platformer_layout;
+mod platformer_level;
+mod platformer_script;
 mod platformer_twin;
 mod rng;

@@ -1,5 +1,5 @@
 //! Golden frames of each built-in level, compared exactly. For each level a scripted start
-//! (seed 0) is run on the CPU twin, then two PNGs are compared byte for byte:
+//! (a prefix of its route, seed 0) is run on the CPU twin, then two PNGs are compared byte for byte:
 //! `tests/golden/platformer_level{L}_view.png`, the grey 240×204 crop the observation is
 //! downscaled from (drawn pixel by pixel, for people), and `..._obs.png`, the observation's
 //! four 42×42 frames side by side (oldest first). `GPUCUR_BLESS=1` rewrites them.
@@ -67,13 +67,13 @@ fn check(name: &str, w: u32, h: u32, data: &[u8]) {
     }
 }
 
-/// Scripted start per level: (action, steps) runs from seed 0.
-fn script(level: &str) -> Vec<(u32, u32)> {
+/// Steps of each level's known route (seed 0) before the golden frame: pipes and a goomba
+/// (level 1), enemies at night (level 2), tree tops (level 3).
+fn script_steps(level: &str) -> usize {
     match level {
-        // Walk right past the first blocks, then a held running jump.
-        "1" => vec![(9, 30), (10, 4)],
-        "2" => vec![(9, 28), (10, 3)],
-        "3" => vec![(9, 8), (10, 5)],
+        "1" => 60,
+        "2" => 60,
+        "3" => 45,
         _ => unreachable!(),
     }
 }
@@ -84,10 +84,11 @@ fn golden_frames_of_each_level() {
         let c = cfg(level);
         let mut env = make_env(&c, &Backend::Cpu, 1).unwrap();
         env.reset(0).unwrap();
-        for (a, k) in script(level) {
-            for _ in 0..k {
-                env.step(&[a]).unwrap();
-            }
+        for &a in crate::platformer_script::route(level)
+            .iter()
+            .take(script_steps(level))
+        {
+            env.step(&[a]).unwrap();
         }
         let s: PlatState = bytemuck::pod_read_unaligned(&env.state_bytes().unwrap());
         let p = platformer::prepare(&c, 1).unwrap();

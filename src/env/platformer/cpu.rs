@@ -512,30 +512,17 @@ impl<'a> Kernels<'a> {
         sp.num_sprites += 1;
     }
 
-    /// Keep the sprites that cover pixel row `ya` or `ya + 1`.
-    #[inline]
-    pub fn select_row_sprites(&self, sp: &mut Sprites, ya: i32) {
-        sp.num_row_sprites = 0;
-        for k in 0..sp.num_sprites {
-            let s = sp.sprites[k];
-            if s[1] <= ya + 1 && ya < s[1] + 16 {
-                sp.row_sprites[sp.num_row_sprites] = s;
-                sp.num_row_sprites += 1;
-            }
-        }
-    }
-
     /// The map's pixel at (wx, wy) with its right, lower and lower-right neighbours.
     #[inline(always)]
     fn map_quad(&self, wx: i32, wy: i32) -> u32 {
         self.gfx[(GFX_QUADS + wy as u32 * self.params.level_w * 16 + wx as u32) as usize]
     }
 
-    /// Grey of the world pixel (wx, wy): the map, then the row's sprites over it.
+    /// Grey of the world pixel (wx, wy): the map, then the sprites over it.
     pub fn pixel(&self, sp: &Sprites, wx: i32, wy: i32) -> u32 {
         let mut g = self.map_quad(wx, wy) & 0xff;
-        for k in 0..sp.num_row_sprites {
-            let s = sp.row_sprites[k];
+        for k in 0..sp.num_sprites {
+            let s = sp.sprites[k];
             let dx = wx - s[0];
             let dy = wy - s[1];
             if (dx as u32) < 16 && (dy as u32) < 16 {
@@ -576,11 +563,12 @@ impl<'a> Kernels<'a> {
                 let i = r * FRAME + ox;
                 out[(i >> 2) as usize] |= v << ((i & 3) * 8);
             }
-            self.select_row_sprites(sp, ya);
-            for k in 0..sp.num_row_sprites {
-                let c0 = sp.row_sprites[k][0] - cam - CROP_X;
+            for k in 0..sp.num_sprites {
+                let spr = sp.sprites[k];
+                let c0 = spr[0] - cam - CROP_X;
                 let lo = self.gfx[(GFX_INV_X + (c0 - 1).clamp(0, 256) as u32) as usize];
-                let hi = self.gfx[(GFX_INV_X + (c0 + 16).clamp(0, 256) as u32) as usize];
+                let mut hi = self.gfx[(GFX_INV_X + (c0 + 16).clamp(0, 256) as u32) as usize];
+                hi = select(lo, hi, spr[1] <= ya + 1 && ya < spr[1] + 16);
                 for ox in lo..hi {
                     let tx = self.gfx[(GFX_TAPS_X + ox) as usize];
                     let xa = cam + CROP_X + (tx & 0xffff) as i32;
@@ -659,8 +647,6 @@ fn toward_zero(v: i32, d: i32) -> i32 {
 pub struct Sprites {
     sprites: [[i32; 4]; 9],
     num_sprites: usize,
-    row_sprites: [[i32; 4]; 9],
-    num_row_sprites: usize,
 }
 
 impl Sprites {

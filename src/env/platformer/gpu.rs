@@ -22,8 +22,11 @@ pub fn render_source() -> String {
     crate::gpu::wgsl(&[TYPES_WGSL, RENDER_WGSL])
 }
 
+// The params are a read-only storage buffer, not a uniform: lavapipe (Mesa 22.3) inlines
+// uniform values into the shader and re-specialises it at every dispatch, which cost ~10 ms per
+// step whatever the batch size.
 const STEP_BINDINGS: [Binding; 9] = [
-    Binding::Uniform,   // params
+    Binding::Read,      // params
     Binding::ReadWrite, // states
     Binding::Read,      // actions
     Binding::Read,      // level
@@ -35,7 +38,7 @@ const STEP_BINDINGS: [Binding; 9] = [
 ];
 
 const RENDER_BINDINGS: [Binding; 8] = [
-    Binding::Uniform,   // params
+    Binding::Read,      // params
     Binding::Read,      // states
     Binding::Read,      // level
     Binding::Read,      // gfx
@@ -122,7 +125,7 @@ impl GpuPlatformer {
             &RENDER_BINDINGS,
             64,
         );
-        let params = ctx.uniform_init("platformer params", bytemuck::bytes_of(&prepared.params));
+        let params = ctx.storage_init("platformer params", bytemuck::bytes_of(&prepared.params));
         let states = ctx.storage("platformer states", 2 * n * state_size);
         let level = ctx.storage_init(
             "platformer level",

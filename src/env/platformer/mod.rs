@@ -197,7 +197,8 @@ pub const ACTION_NAMES: [&str; 14] = [
     "A+B",
 ];
 
-/// Static parameters of a batch (uniform). Mirrors `PlatParams` in `types.wgsl`.
+/// Static parameters of a batch (a read-only storage buffer on the device). Mirrors
+/// `PlatParams` in `types.wgsl`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct PlatParams {

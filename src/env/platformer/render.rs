@@ -19,7 +19,6 @@ pub fn view_grey(k: &Kernels<'_>, s: &PlatState) -> Vec<u8> {
     let mut out = Vec::with_capacity((CROP_W * CROP_H) as usize);
     for y in 0..CROP_H as i32 {
         let wy = CROP_Y + y;
-        k.select_row_sprites(&mut sp, wy);
         for x in 0..CROP_W as i32 {
             out.push(k.pixel(&sp, s.cam_x + CROP_X + x, wy) as u8);
         }
