@@ -4,6 +4,7 @@
 
 mod common;
 mod layout;
+mod platformer_contract;
 mod platformer_golden;
 mod platformer_layout;
 mod platformer_level;

@@ -197,14 +197,13 @@ fn wgsl_equals_cpu_twin_level_1() {
 
 #[test]
 fn wgsl_equals_cpu_twin_level_2() {
-    // Night palette, action repeat 4, a living penalty, a short timer (truncations).
+    // Night palette, a living penalty, a short timer (truncations).
     let seen = twin_level(EnvConfig {
-        action_repeat: Some(4),
         living_penalty: -0.01,
         timeout_tics: Some(2400),
         ..cfg("2")
     });
-    assert!(seen.truncations > 0, "{seen:?}");
+    assert!(seen.truncations > 0 && seen.max_x > 1500, "{seen:?}");
 }
 
 #[test]
@@ -223,9 +222,14 @@ fn wgsl_equals_cpu_twin_level_3() {
 
 #[test]
 fn wgsl_equals_cpu_twin_every_step_on_a_small_batch() {
-    // Every state and every observation after every step, on each level.
-    for level in ["1", "2", "3"] {
-        let seen = compare(&cfg(level), 96, 300, 1, 3);
+    // Every state and every observation after every step, on each level, with action
+    // repeats 1, 4 and the default 6.
+    for (level, repeat) in [("1", Some(1)), ("2", Some(4)), ("3", None)] {
+        let c = EnvConfig {
+            action_repeat: repeat,
+            ..cfg(level)
+        };
+        let seen = compare(&c, 96, 300, 1, 3);
         assert!(seen.episodes > 0, "level {level}: {seen:?}");
     }
 }
