@@ -3,7 +3,7 @@
 //! falling into a pit, and the camera's left edge.
 
 use gpucur::env::EnvConfig;
-use gpucur::env::platformer::cpu::{Kernels, StepOut};
+use gpucur::env::platformer::cpu::StepOut;
 use gpucur::env::platformer::{self, PlatState, Prepared};
 
 use crate::platformer_twin::cfg;
@@ -39,9 +39,6 @@ impl Driver {
             out: StepOut::default(),
             ended: None,
         }
-    }
-    pub fn k(&self) -> Kernels<'_> {
-        self.p.kernels()
     }
     /// One agent step; returns the summary if the episode ended.
     pub fn step(&mut self, a: u32) -> Option<gpucur::env::EpisodeSummary> {

@@ -2,7 +2,7 @@
 //! reset / auto-reset / final-observation contract.
 
 use gpucur::env::platformer::{self, PlatState};
-use gpucur::env::{EnvConfig, EnvKind, OBS_BYTES, VecEnv, make_env, rng};
+use gpucur::env::{EnvConfig, EnvKind, OBS_BYTES, make_env, rng};
 use gpucur::gpu::Backend;
 
 pub fn cfg(level: &str) -> EnvConfig {

@@ -590,6 +590,42 @@ mod tests {
     }
 
     #[test]
+    fn sprite_art_is_16_wide_and_every_sprite_and_tile_is_drawn() {
+        for rows in [
+            &MARIO_TOP[..],
+            &MARIO_STAND_BOTTOM,
+            &MARIO_WALK1_BOTTOM,
+            &MARIO_WALK2_BOTTOM,
+            &MARIO_JUMP_ROWS,
+            &MARIO_SKID_BOTTOM,
+            &GOOMBA_ROWS,
+            &GOOMBA_FLAT_ROWS,
+            &KOOPA_TOP,
+            &KOOPA_BOTTOM1,
+            &KOOPA_BOTTOM2,
+            &KOOPA_SHELL_ROWS,
+        ] {
+            for r in rows {
+                assert_eq!(r.len(), 16, "{r:?}");
+                assert!(r.bytes().all(|c| c == b'.' || art_index(c) != 0), "{r:?}");
+            }
+        }
+        for id in 0..sprite::COUNT as u32 {
+            assert!(
+                sprite_pixels(id).iter().filter(|&&c| c != 0).count() > 40,
+                "sprite {id}"
+            );
+        }
+        for id in (1..tile::COUNT as u8).filter(|&i| i != tile::DOOR + 1) {
+            // (id 39, between the background and the solid ids, is unused)
+            assert!(
+                tile_pixels(id).iter().any(|&c| c != 0),
+                "tile {id} is blank"
+            );
+        }
+    }
+
+    #[test]
     fn night_sky_is_black_and_day_sky_is_not() {
         assert_eq!(palette_grey(Palette::Night)[0], 0);
         assert!(palette_grey(Palette::Day)[0] > 100);
