@@ -349,6 +349,18 @@ pub fn prepare(cfg: &EnvConfig, num_envs: usize) -> Result<Prepared> {
             "--noise is a maze setting; the platformer has no noise distractor",
         ));
     }
+    if cfg.task != defaults.task {
+        return Err(Error::config(format!(
+            "--task {:?} is a maze setting; the platformer's levels are chosen with --level",
+            cfg.task
+        )));
+    }
+    if cfg.map != defaults.map {
+        return Err(Error::config(format!(
+            "--map {:?} is a maze setting; the platformer loads level files with --level",
+            cfg.map
+        )));
+    }
     let reward_mode = match cfg.reward.as_str() {
         "none" => REWARD_NONE,
         "distance" => REWARD_DISTANCE,
