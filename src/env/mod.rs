@@ -18,6 +18,7 @@ use crate::error::Result;
 pub mod maze;
 pub mod platformer;
 pub mod rng;
+pub mod snapshot;
 
 /// Side of one observation frame, in pixels.
 pub const FRAME: usize = 42;

@@ -419,3 +419,86 @@ fn cli_trains_resumes_and_evaluates() {
     assert_eq!(v["episodes"], 2);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// An env batch saved mid-run continues exactly, on either path, and a CPU batch's state
+/// loads on the device (both hold the same bytes).
+#[test]
+fn env_checkpoints_continue_exactly_on_both_paths() {
+    let ctx = crate::common::gpu();
+    let gpu = Backend::Wgpu(ctx);
+    for kind in [EnvKind::Maze, EnvKind::Platformer] {
+        let cfg = EnvConfig {
+            kind,
+            task: if kind == EnvKind::Maze {
+                "dense"
+            } else {
+                "sparse"
+            }
+            .into(),
+            timeout_tics: Some(60),
+            ..EnvConfig::default()
+        };
+        let acts = |s: u32| -> Vec<u32> {
+            (0..16u32)
+                .map(|e| {
+                    gpucur::env::rng::rng_below(
+                        gpucur::env::rng::rng_key(9, e, s, 0),
+                        0,
+                        if kind == EnvKind::Maze { 4 } else { 14 },
+                    )
+                })
+                .collect()
+        };
+        let mut a = gpucur::env::make_env(&cfg, &Backend::Cpu, 16).unwrap();
+        a.reset(5).unwrap();
+        for s in 0..20 {
+            a.step(&acts(s)).unwrap();
+        }
+        let saved = a.save_state().unwrap();
+        for s in 20..40 {
+            a.step(&acts(s)).unwrap();
+        }
+        let want_state = a.state_bytes().unwrap();
+        let want_obs = a.observations().unwrap().to_vec();
+        let want_eps = a.take_finished().unwrap();
+        assert!(!want_eps.is_empty(), "{kind}: no episode ended");
+        for backend in [Backend::Cpu, gpu.clone()] {
+            let mut b = gpucur::env::make_env(&cfg, &backend, 16).unwrap();
+            b.load_state(&saved).unwrap();
+            for s in 20..40 {
+                b.step(&acts(s)).unwrap();
+            }
+            assert_eq!(
+                b.state_bytes().unwrap(),
+                want_state,
+                "{kind} on {}",
+                backend.name()
+            );
+            assert_eq!(
+                b.observations().unwrap().to_vec(),
+                want_obs,
+                "{kind} on {}",
+                backend.name()
+            );
+            assert_eq!(
+                b.take_finished().unwrap(),
+                want_eps,
+                "{kind} on {}",
+                backend.name()
+            );
+            // And the device's own snapshot goes back to the CPU.
+            let again = b.save_state().unwrap();
+            let mut c = gpucur::env::make_env(&cfg, &Backend::Cpu, 16).unwrap();
+            c.load_state(&again).unwrap();
+            assert_eq!(c.state_bytes().unwrap(), want_state);
+        }
+        // A state from other settings is refused with a message.
+        let other = EnvConfig {
+            timeout_tics: Some(80),
+            ..cfg.clone()
+        };
+        let mut d = gpucur::env::make_env(&other, &Backend::Cpu, 16).unwrap();
+        let e = d.load_state(&saved).unwrap_err().to_string();
+        assert!(e.contains("other env settings"), "{e}");
+    }
+}

@@ -349,16 +349,6 @@ pub struct Snapshot {
     pub truncated: Vec<u32>,
 }
 
-const SNAPSHOT_PARTS: [&str; 7] = [
-    "states",
-    "views",
-    "obs",
-    "final_obs",
-    "rewards",
-    "terminated",
-    "truncated",
-];
-
 enum Imp {
     Cpu(Box<cpu::CpuMaze>),
     Gpu(Box<gpu::GpuMaze>),
@@ -579,66 +569,42 @@ impl VecEnv for MazeEnv {
             }
             Imp::Gpu(g) => g.snapshot()?,
         };
-        let mut out = crate::train::run_dir::Container::default();
-        out.put("kind", b"maze".to_vec());
-        out.put("params", bytemuck::bytes_of(&self.params).to_vec());
-        out.put("pending", bytemuck::cast_slice(&self.pending).to_vec());
-        let parts: [Vec<u8>; 7] = [
-            bytemuck::cast_slice(&snap.states).to_vec(),
-            bytemuck::cast_slice(&snap.views).to_vec(),
-            snap.obs,
-            snap.final_obs,
-            bytemuck::cast_slice(&snap.rewards).to_vec(),
-            bytemuck::cast_slice(&snap.terminated).to_vec(),
-            bytemuck::cast_slice(&snap.truncated).to_vec(),
-        ];
-        for (name, bytes) in SNAPSHOT_PARTS.iter().zip(parts) {
-            out.put(name, bytes);
+        Ok(crate::env::snapshot::EnvSnapshot {
+            kind: EnvKind::Maze,
+            params: bytemuck::bytes_of(&self.params).to_vec(),
+            states: bytemuck::cast_slice(&snap.states).to_vec(),
+            extra: bytemuck::cast_slice(&snap.views).to_vec(),
+            obs: snap.obs,
+            final_obs: snap.final_obs,
+            rewards: snap.rewards,
+            terminated: snap.terminated,
+            truncated: snap.truncated,
+            pending: self.pending.clone(),
         }
-        Ok(out.to_bytes())
+        .to_bytes())
     }
 
     fn load_state(&mut self, bytes: &[u8]) -> Result<()> {
-        let here = std::path::Path::new("<env state>");
-        let c = crate::train::run_dir::Container::from_bytes(bytes, here)?;
-        if c.require("kind", here)? != b"maze" {
-            return Err(Error::config("the saved env state is not a maze's"));
-        }
-        let params: MazeParams = bytemuck::try_pod_read_unaligned(c.require("params", here)?)
-            .map_err(|_| Error::config("saved maze params have the wrong size"))?;
-        let mut expect = self.params;
-        expect.seed = params.seed;
-        if bytemuck::bytes_of(&expect) != bytemuck::bytes_of(&params) {
-            return Err(Error::config(
-                "the saved maze state was made with other env settings (map, task, repeat, \
-                 time limit or number of envs differ)",
-            ));
-        }
-        let n = self.spec.num_envs;
-        let sized = |name: &str, unit: usize| -> Result<&[u8]> {
-            let b = c.require(name, here)?;
-            if b.len() != n * unit {
-                return Err(Error::config(format!(
-                    "saved maze {name}: {} bytes, expected {} for {n} envs",
-                    b.len(),
-                    n * unit
-                )));
-            }
-            Ok(b)
-        };
+        let e = crate::env::snapshot::EnvSnapshot::from_bytes(
+            bytes,
+            EnvKind::Maze,
+            self.spec.num_envs,
+            bytemuck::bytes_of(&self.params),
+            std::mem::offset_of!(MazeParams, seed),
+            std::mem::size_of::<MazeState>(),
+            std::mem::size_of::<MazeView>(),
+        )?;
+        let params: MazeParams = bytemuck::pod_read_unaligned(&e.params);
         let snap = Snapshot {
-            states: bytemuck::pod_collect_to_vec(sized(
-                "states",
-                std::mem::size_of::<MazeState>(),
-            )?),
-            views: bytemuck::pod_collect_to_vec(sized("views", std::mem::size_of::<MazeView>())?),
-            obs: sized("obs", OBS_BYTES)?.to_vec(),
-            final_obs: sized("final_obs", OBS_BYTES)?.to_vec(),
-            rewards: bytemuck::pod_collect_to_vec(sized("rewards", 4)?),
-            terminated: bytemuck::pod_collect_to_vec(sized("terminated", 4)?),
-            truncated: bytemuck::pod_collect_to_vec(sized("truncated", 4)?),
+            states: bytemuck::pod_collect_to_vec(&e.states),
+            views: bytemuck::pod_collect_to_vec(&e.extra),
+            obs: e.obs,
+            final_obs: e.final_obs,
+            rewards: e.rewards,
+            terminated: e.terminated,
+            truncated: e.truncated,
         };
-        self.pending = bytemuck::pod_collect_to_vec(c.require("pending", here)?);
+        self.pending = e.pending;
         self.params = params;
         match &mut self.imp {
             Imp::Cpu(cm) => {

@@ -851,4 +851,46 @@ impl VecEnv for CpuPlatformer {
     fn state_bytes(&mut self) -> Result<Vec<u8>> {
         Ok(bytemuck::cast_slice(self.states()).to_vec())
     }
+
+    fn save_state(&mut self) -> Result<Vec<u8>> {
+        Ok(crate::env::snapshot::EnvSnapshot {
+            kind: crate::env::EnvKind::Platformer,
+            params: bytemuck::bytes_of(&self.prepared.params).to_vec(),
+            states: bytemuck::cast_slice(&self.states).to_vec(),
+            extra: Vec::new(),
+            obs: self.obs.clone(),
+            final_obs: self.final_obs.clone(),
+            rewards: self.outs.iter().map(|o| o.reward).collect(),
+            terminated: self.outs.iter().map(|o| o.terminated).collect(),
+            truncated: self.outs.iter().map(|o| o.truncated).collect(),
+            pending: self.finished.clone(),
+        }
+        .to_bytes())
+    }
+
+    fn load_state(&mut self, bytes: &[u8]) -> Result<()> {
+        let n = self.spec.num_envs;
+        let e = crate::env::snapshot::EnvSnapshot::from_bytes(
+            bytes,
+            crate::env::EnvKind::Platformer,
+            n,
+            bytemuck::bytes_of(&self.prepared.params),
+            std::mem::offset_of!(super::PlatParams, seed),
+            2 * std::mem::size_of::<PlatState>(),
+            0,
+        )?;
+        self.prepared.params = bytemuck::pod_read_unaligned(&e.params);
+        self.states = bytemuck::pod_collect_to_vec(&e.states);
+        self.obs = e.obs;
+        self.final_obs = e.final_obs;
+        for (i, o) in self.outs.iter_mut().enumerate() {
+            *o = StepOut {
+                reward: e.rewards[i],
+                terminated: e.terminated[i],
+                truncated: e.truncated[i],
+            };
+        }
+        self.finished = e.pending;
+        Ok(())
+    }
 }

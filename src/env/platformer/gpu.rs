@@ -314,6 +314,55 @@ impl VecEnv for GpuPlatformer {
         self.ctx.read(&self.states, 0, self.n() as u64 * size)
     }
 
+    fn save_state(&mut self) -> Result<Vec<u8>> {
+        self.drain()?;
+        let n = self.n() as usize;
+        let c = &self.ctx;
+        Ok(crate::env::snapshot::EnvSnapshot {
+            kind: crate::env::EnvKind::Platformer,
+            params: bytemuck::bytes_of(&self.prepared.params).to_vec(),
+            states: c.read(
+                &self.states,
+                0,
+                (2 * n * std::mem::size_of::<PlatState>()) as u64,
+            )?,
+            extra: Vec::new(),
+            obs: c.read(&self.obs, 0, (n * OBS_BYTES) as u64)?,
+            final_obs: c.read(&self.final_obs, 0, (n * OBS_BYTES) as u64)?,
+            rewards: c.read_pod(&self.rewards, 0, n)?,
+            terminated: c.read_pod(&self.terminated, 0, n)?,
+            truncated: c.read_pod(&self.truncated, 0, n)?,
+            pending: self.drained.clone(),
+        }
+        .to_bytes())
+    }
+
+    fn load_state(&mut self, bytes: &[u8]) -> Result<()> {
+        let n = self.n() as usize;
+        let e = crate::env::snapshot::EnvSnapshot::from_bytes(
+            bytes,
+            crate::env::EnvKind::Platformer,
+            n,
+            bytemuck::bytes_of(&self.prepared.params),
+            std::mem::offset_of!(PlatParams, seed),
+            2 * std::mem::size_of::<PlatState>(),
+            0,
+        )?;
+        self.prepared.params = bytemuck::pod_read_unaligned(&e.params);
+        let c = &self.ctx;
+        c.write(&self.params, 0, &e.params);
+        c.write(&self.states, 0, &e.states);
+        c.write(&self.obs, 0, &e.obs);
+        c.write(&self.final_obs, 0, &e.final_obs);
+        c.write(&self.rewards, 0, bytemuck::cast_slice(&e.rewards));
+        c.write(&self.terminated, 0, bytemuck::cast_slice(&e.terminated));
+        c.write(&self.truncated, 0, bytemuck::cast_slice(&e.truncated));
+        c.write(&self.counter, 0, &[0u8; 4]);
+        self.pending_steps = 0;
+        self.drained = e.pending;
+        c.wait()
+    }
+
     fn as_device(&mut self) -> Option<&mut dyn DeviceEnv> {
         Some(self)
     }
