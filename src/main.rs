@@ -278,10 +278,14 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
             );
             Ok(())
         }
-        Err(e) => Err(anyhow::Error::new(e).context(match last {
-            Some(p) => format!("the last good checkpoint is {}", p.display()),
-            None => "no checkpoint was written".to_string(),
-        })),
+        Err(e) => Err(anyhow::anyhow!(
+            "{e}\n{}; metrics so far are in {}",
+            match last {
+                Some(p) => format!("the last good checkpoint is {}", p.display()),
+                None => "no checkpoint was written".to_string(),
+            },
+            dir.path.join("metrics.jsonl").display()
+        )),
     }
 }
 

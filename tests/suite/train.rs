@@ -502,3 +502,59 @@ fn env_checkpoints_continue_exactly_on_both_paths() {
         assert!(e.contains("other env settings"), "{e}");
     }
 }
+
+/// A diverging run stops with `Diverged` and leaves its last checkpoint and its metrics.
+#[test]
+fn divergence_stops_the_run_and_keeps_the_last_checkpoint() {
+    let dir = tmp("nan");
+    let mut cfg = small(2, 5, 20);
+    cfg.learner.lr = 1e30;
+    cfg.learner.grad_clip = 0.0;
+    let mut t = Trainer::new(cfg, Backend::Cpu).unwrap();
+    let mut rd = RunDir::create(&dir, &train::config_json(&t)).unwrap();
+    let stop = AtomicBool::new(false);
+    let err = train::run(&mut t, &mut rd, &stop, &mut |_, _| {}).unwrap_err();
+    assert!(matches!(err, gpucur::Error::Diverged(_)), "{err}");
+    let ckpts = run_dir::list_checkpoints(&dir).unwrap();
+    assert_eq!(ckpts, vec![rd.checkpoint_path(0)]);
+    let c = Container::read(&ckpts[0]).unwrap();
+    Trainer::restore(&c, &ckpts[0], Backend::Cpu).unwrap();
+    let rows = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
+    assert!(rows.lines().count() < 20);
+    for l in rows.lines() {
+        serde_json::from_str::<serde_json::Value>(l).unwrap();
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A stop request (Ctrl-C) ends the run after the current update with a checkpoint, and
+/// `resume` continues from it to the end.
+#[test]
+fn stop_request_checkpoints_and_resume_finishes() {
+    let dir = tmp("stop");
+    let mut t = Trainer::new(small(2, 5, 5), Backend::Cpu).unwrap();
+    let mut rd = RunDir::create(&dir, &train::config_json(&t)).unwrap();
+    let stop = AtomicBool::new(false);
+    let out = train::run(&mut t, &mut rd, &stop, &mut |_, r| {
+        if r.progress.update == 2 {
+            stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        }
+    })
+    .unwrap();
+    assert_eq!(out, train::Outcome::Stopped);
+    assert_eq!(
+        run_dir::resolve_checkpoint(&dir).unwrap(),
+        rd.checkpoint_path(2)
+    );
+    drop((t, rd));
+    let (mut t, mut rd) = train::resume(&dir, Backend::Cpu).unwrap();
+    assert_eq!(t.progress.update, 2);
+    let stop = AtomicBool::new(false);
+    assert_eq!(
+        train::run(&mut t, &mut rd, &stop, &mut |_, _| {}).unwrap(),
+        train::Outcome::Finished
+    );
+    let rows = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
+    assert_eq!(rows.lines().count(), 5);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
