@@ -307,11 +307,19 @@ fn eval(a: cli::EvalArgs, m: &ArgMatches) -> Result<()> {
         let cfg = gpucur::train::trainer::load_config(&c, &ckpt)?;
         let device = gpucur::train::trainer::burn_device(&backend)?;
         let learner = gpucur::train::trainer::load_learner(&c, &ckpt, device)?;
-        let mut env = cfg.env.clone();
         let flags = a.env.to_config();
+        let mut env = if flags.kind != cfg.env.kind && !given(m, &["env"]).is_empty() {
+            // Another game: start from its defaults, not the checkpoint's other-game settings.
+            gpucur::env::EnvConfig {
+                kind: flags.kind,
+                ..Default::default()
+            }
+        } else {
+            cfg.env.clone()
+        };
         for id in given(m, ENV_IDS) {
             match id.as_str() {
-                "--env" => env.kind = flags.kind,
+                "--env" => {}
                 "--task" => env.task = flags.task.clone(),
                 "--map" => env.map = flags.map.clone(),
                 "--level" => env.level = flags.level.clone(),

@@ -558,3 +558,64 @@ fn stop_request_checkpoints_and_resume_finishes() {
     assert_eq!(rows.lines().count(), 5);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The platformer trains and evaluates through the same loop; eval reports Table 1's metrics.
+#[test]
+fn platformer_trains_and_eval_reports_table_1_metrics() {
+    let dir = tmp("plat-run");
+    let out = dir.to_str().unwrap();
+    let (ok, msg) = gpucur(&[
+        "train",
+        "--env",
+        "platformer",
+        "--level",
+        "1",
+        "--backend",
+        "cpu",
+        "--envs",
+        "2",
+        "--rollout",
+        "5",
+        "--steps",
+        "20",
+        "--out",
+        out,
+    ]);
+    assert!(ok, "{msg}");
+    let (ok, msg) = gpucur(&[
+        "eval",
+        "--checkpoint",
+        out,
+        "--episodes",
+        "2",
+        "--backend",
+        "cpu",
+        "--timeout-tics",
+        "120",
+        "--json",
+    ]);
+    assert!(ok, "{msg}");
+    let v: serde_json::Value = serde_json::from_str(msg.lines().last().unwrap()).unwrap();
+    assert_eq!(v["env"], "platformer");
+    let d = v["distance_mean"].as_f64().unwrap();
+    assert!((0.0..=3500.0).contains(&d), "{v}");
+    assert!(v["distance_stderr"].as_f64().is_some());
+    assert_eq!(v["distance_beyond_pct"].as_array().unwrap().len(), 3);
+    // A platformer checkpoint cannot drive the maze (14 vs 4 actions).
+    let (ok, msg) = gpucur(&[
+        "eval",
+        "--checkpoint",
+        out,
+        "--env",
+        "maze",
+        "--episodes",
+        "2",
+        "--backend",
+        "cpu",
+    ]);
+    assert!(
+        !ok && msg.contains("14 actions but the maze env has 4"),
+        "{msg}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
