@@ -63,6 +63,40 @@ impl TrainConfig {
         self.total_steps.div_ceil(self.steps_per_update())
     }
 
+    /// Fill in the memory chunking the learner leaves at 0 ("all at once"), for `backend`:
+    /// - on the CPU, updates run `⌈1280 / T⌉` envs per forward/backward pass (gradients are
+    ///   accumulated, the result equals one pass up to float rounding): besides bounding memory
+    ///   (≈450 KB per transition in one pass; 4096 envs × 20 steps would need > 24 GB), passes of
+    ///   about 1,280 transitions stay in cache and were faster here (256 envs: 5.3 s vs 9.0 s);
+    /// - on wgpu, chunks keep the largest activation (the first conv layer's,
+    ///   `channels × 21 × 21` floats a frame) within a quarter of the device's largest storage
+    ///   binding (lavapipe: 128 MiB), for inference (`encoder_chunk`) and updates.
+    ///
+    /// Values set by the user (non-zero) are kept. The resolved values are what `config.json`
+    /// records.
+    pub fn resolve_chunks(&mut self, backend: &crate::gpu::Backend) {
+        let t = self.rollout.max(1);
+        let n = self.num_envs;
+        let l = &mut self.learner;
+        match backend {
+            crate::gpu::Backend::Cpu => {
+                if l.update_env_chunk == 0 && n * t > 1280 {
+                    l.update_env_chunk = 1280usize.div_ceil(t).max(1);
+                }
+            }
+            crate::gpu::Backend::Wgpu(ctx) => {
+                let per_frame = (l.model.channels * 21 * 21 * 4).max(1) as u64;
+                let frames = (ctx.max_binding() / 4 / per_frame).max(1) as usize;
+                if l.encoder_chunk == 0 && n > frames {
+                    l.encoder_chunk = frames;
+                }
+                if l.update_env_chunk == 0 && n * (t + 1) > frames {
+                    l.update_env_chunk = (frames / (t + 1)).max(1);
+                }
+            }
+        }
+    }
+
     /// The curiosity name used in run names (`icm`, `none`, ...).
     pub fn curiosity_label(&self) -> String {
         self.learner.curiosity.to_string()

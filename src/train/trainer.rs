@@ -189,8 +189,9 @@ pub fn sample_seed(seed: u32, update: u64, t: usize) -> u64 {
 
 impl Trainer {
     /// A fresh run: envs reset with `cfg.seed`, weights drawn from `cfg.seed`.
-    pub fn new(cfg: TrainConfig, backend: Backend) -> Result<Trainer> {
+    pub fn new(mut cfg: TrainConfig, backend: Backend) -> Result<Trainer> {
         cfg.validate()?;
+        cfg.resolve_chunks(&backend);
         let env = make_env(&cfg.env, &backend, cfg.num_envs)?;
         let device = burn_device(&backend)?;
         let num_actions = env.spec().num_actions;
