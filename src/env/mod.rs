@@ -15,6 +15,7 @@ use std::borrow::Cow;
 
 use crate::error::Result;
 
+pub mod canvas;
 pub mod maze;
 pub mod platformer;
 pub mod rng;

@@ -811,10 +811,10 @@ fn golden_dir() -> PathBuf {
 fn check_golden(name: &str, w: usize, h: usize, px: &[u8]) {
     let path = golden_dir().join(name);
     if std::env::var("GPUCUR_BLESS").is_ok_and(|v| v == "1") {
-        gpucur::env::maze::render::write_png(&path, w, h, png::ColorType::Grayscale, px).unwrap();
+        gpucur::env::canvas::write_png(&path, w, h, png::ColorType::Grayscale, px).unwrap();
         return;
     }
-    let (gw, gh, ch, g) = gpucur::env::maze::render::read_png(&path)
+    let (gw, gh, ch, g) = gpucur::env::canvas::read_png(&path)
         .unwrap_or_else(|e| panic!("{e} (run with GPUCUR_BLESS=1 to create it)"));
     assert_eq!((gw, gh, ch), (w, h, 1), "{name}: size");
     let diff = g.iter().zip(px).filter(|(a, b)| a != b).count();

@@ -19,33 +19,22 @@ fn golden(name: &str) -> PathBuf {
 }
 
 fn read_grey(path: &PathBuf) -> (u32, u32, Vec<u8>) {
-    let file = std::fs::File::open(path).unwrap_or_else(|e| {
-        panic!(
-            "{}: {e} (run with GPUCUR_BLESS=1 to create it)",
-            path.display()
-        )
-    });
-    let dec = png::Decoder::new(std::io::BufReader::new(file));
-    let mut r = dec.read_info().unwrap();
-    let mut buf = vec![0; r.output_buffer_size()];
-    let info = r.next_frame(&mut buf).unwrap();
-    assert_eq!(
-        info.color_type,
-        png::ColorType::Grayscale,
-        "{}",
-        path.display()
-    );
-    buf.truncate(info.buffer_size());
-    (info.width, info.height, buf)
+    let (w, h, ch, px) = gpucur::env::canvas::read_png(path)
+        .unwrap_or_else(|e| panic!("{e} (run with GPUCUR_BLESS=1 to create it)"));
+    assert_eq!(ch, 1, "{}: not a grey PNG", path.display());
+    (w as u32, h as u32, px)
 }
 
 fn write_grey(path: &PathBuf, w: u32, h: u32, data: &[u8]) {
     std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-    let f = std::fs::File::create(path).unwrap();
-    let mut e = png::Encoder::new(std::io::BufWriter::new(f), w, h);
-    e.set_color(png::ColorType::Grayscale);
-    e.set_depth(png::BitDepth::Eight);
-    e.write_header().unwrap().write_image_data(data).unwrap();
+    gpucur::env::canvas::write_png(
+        path,
+        w as usize,
+        h as usize,
+        png::ColorType::Grayscale,
+        data,
+    )
+    .unwrap();
 }
 
 fn check(name: &str, w: u32, h: u32, data: &[u8]) {

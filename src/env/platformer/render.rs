@@ -8,6 +8,7 @@ use super::cpu::{Kernels, Sprites};
 use super::gfx::{self, CROP_H, CROP_W};
 use super::level::tile;
 use super::*;
+use crate::env::canvas::Canvas;
 use crate::env::{EnvConfig, OBS_BYTES, rng};
 use crate::gpu::Backend;
 
@@ -123,61 +124,6 @@ pub fn level_rgb(p: &Prepared) -> (u32, u32, Vec<u8>) {
     (w, h, rgb)
 }
 
-/// An RGB canvas with a few drawing helpers.
-struct Canvas {
-    w: u32,
-    h: u32,
-    rgb: Vec<u8>,
-}
-
-impl Canvas {
-    fn new(w: u32, h: u32, bg: [u8; 3]) -> Self {
-        let mut rgb = vec![0u8; (w * h * 3) as usize];
-        for px in rgb.chunks_mut(3) {
-            px.copy_from_slice(&bg);
-        }
-        Canvas { w, h, rgb }
-    }
-    fn put(&mut self, x: i32, y: i32, c: [u8; 3]) {
-        if x >= 0 && y >= 0 && (x as u32) < self.w && (y as u32) < self.h {
-            let o = ((y as u32 * self.w + x as u32) * 3) as usize;
-            self.rgb[o..o + 3].copy_from_slice(&c);
-        }
-    }
-    fn line(&mut self, (x0, y0): (i32, i32), (x1, y1): (i32, i32), c: [u8; 3]) {
-        let (dx, dy) = ((x1 - x0).abs(), -(y1 - y0).abs());
-        let (sx, sy) = (if x0 < x1 { 1 } else { -1 }, if y0 < y1 { 1 } else { -1 });
-        let (mut x, mut y, mut err) = (x0, y0, dx + dy);
-        loop {
-            self.put(x, y, c);
-            if x == x1 && y == y1 {
-                break;
-            }
-            let e2 = 2 * err;
-            if e2 >= dy {
-                err += dy;
-                x += sx;
-            }
-            if e2 <= dx {
-                err += dx;
-                y += sy;
-            }
-        }
-    }
-    fn save(&self, out: &Path) -> Result<()> {
-        let file = std::fs::File::create(out).map_err(|e| Error::io(out, e))?;
-        let mut enc = png::Encoder::new(std::io::BufWriter::new(file), self.w, self.h);
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
-        let mut wr = enc
-            .write_header()
-            .map_err(|e| Error::io(out, std::io::Error::other(e)))?;
-        wr.write_image_data(&self.rgb)
-            .map_err(|e| Error::io(out, std::io::Error::other(e)))?;
-        Ok(())
-    }
-}
-
 /// The action of the picture's policy at `step`: random, biased toward the right and kept for
 /// a few steps at a time, so that the picture shows more of the level than uniform noise does.
 pub fn picture_action(seed: u32, step: u32, prev: u32) -> u32 {
@@ -259,13 +205,13 @@ pub fn render_episode(
     let (sw, sh) = (lw / 2, lh / 2);
     let width = (cols * cell).max(sw) + 8;
     let height = rows * cell + sh + 16;
-    let mut c = Canvas::new(width, height, [40, 40, 40]);
+    let mut c = Canvas::new(width as usize, height as usize, [40, 40, 40]);
     for (i, &f) in picks.iter().enumerate() {
         let (cx, cy) = (4 + (i as u32 % cols) * cell, 4 + (i as u32 / cols) * cell);
         for y in 0..2 * FRAME {
             for x in 0..2 * FRAME {
                 let g = frames[f][((y / 2) * FRAME + x / 2) as usize];
-                c.put((cx + x) as i32, (cy + y) as i32, [g, g, g]);
+                c.set((cx + x) as i64, (cy + y) as i64, [g, g, g]);
             }
         }
     }
@@ -280,10 +226,15 @@ pub fn render_episode(
                     acc[ch] += lrgb[o + ch] as u32;
                 }
             }
-            c.put((4 + x) as i32, (oy + y) as i32, acc.map(|v| (v / 4) as u8));
+            c.set((4 + x) as i64, (oy + y) as i64, acc.map(|v| (v / 4) as u8));
         }
     }
-    let to_strip = |(x, y): (i32, i32)| (4 + x / 2, oy as i32 + y.clamp(0, SCREEN_H - 1) / 2);
+    let to_strip = |(x, y): (i32, i32)| {
+        (
+            (4 + x / 2) as i64,
+            (oy as i32 + y.clamp(0, SCREEN_H - 1) / 2) as i64,
+        )
+    };
     for (i, path) in paths.iter().enumerate() {
         let col = EPISODE_COLOURS[i % EPISODE_COLOURS.len()];
         for w in path.windows(2) {
@@ -294,8 +245,8 @@ pub fn render_episode(
         let (x, y) = to_strip(e);
         let col = EPISODE_COLOURS[i % EPISODE_COLOURS.len()];
         for d in -3..=3 {
-            c.put(x + d, y + d, col);
-            c.put(x + d, y - d, col);
+            c.set(x + d, y + d, col);
+            c.set(x + d, y - d, col);
         }
     }
     c.save(out)?;
