@@ -1,27 +1,59 @@
-// Maze render: one workgroup of 48 threads per env. Column phase: thread ox < 42 casts the
-// two rays of its output column for each view (step frame = max of views A and B; spawn
-// frame of a new episode) into workgroup memory. Word phase: each thread packs words
-// (4 pixels), adds the noise distractor, shifts the stack, keeps the final observation of a
-// finished episode. Twin: render_env / render_ox / cast_column / sample in
+// Maze render. A workgroup of 64 threads draws 3 envs, 21 threads each (one thread left
+// over). Column phase: thread t of an env draws output columns 2t and 2t + 1: it casts their
+// four rays (two bilinear source columns each) for each view, then walks the 42 output rows
+// and stores the two pixels of each row, packed, in workgroup memory (step frame = max of
+// views A and B; spawn frame of a new episode). Word phase: each thread assembles frame words
+// (4 pixels = two packed pairs), adds the noise distractor and writes the observation (the
+// stack shift is done by the host's buffer copies or here, see SHIFT), and keeps the final
+// observation of a finished episode. Twin: render_env and the functions of the same names in
 // src/env/maze/cpu.rs.
+//
+// Written for both kinds of device: llvmpipe (lavapipe, CI) runs 8 threads as SIMD lanes,
+// executes both sides of every `if` under a mask, runs a loop as long as any lane needs it,
+// and turns every load from storage or workgroup memory with a per-lane address into a scalar
+// loop over the lanes, while a uniform-buffer load is one cheap gather. So: no local arrays,
+// tables in uniform memory, the texel banks in uniform memory on software adapters (storage
+// on GPUs, where divergent uniform reads serialise: TEXEL_SPACE, set by the host), the sprite
+// only in the rows it can cover, and the restart work in its own loop. On a GPU the `if`s
+// around the texel and sprite reads skip them where a whole warp agrees.
+//
+// Needs (prepended by the host, src/env/maze/gpu.rs): the table constants, the texel banks
+// `bank0..` with `bank_word`, and the constants SHIFT (1: shift the stack here) and the
+// workgroup shape below.
 
 const MAX_RAY_STEPS: u32 = 260u;
 const TEX_H: u32 = 128u;
+// Threads of one env, envs per workgroup (64 = 3 * 21 + 1; RENDER_WG in gpu.rs).
+const PAIRS: u32 = 21u;
+const ENVS_PER_WG: u32 = 3u;
+// Packed pixel pairs of one frame: pair (oy, t) = pixels 2t, 2t + 1 of row oy at 21 * oy + t,
+// so frame word w is pairs 2w and 2w + 1.
+const PAIRS_PER_FRAME: u32 = 882u;
+const U_ROWS: u32 = (OFF_ROWS - OFF_COLS) / 4u;
 
 @group(0) @binding(0) var<uniform> params: MazeParams;
 @group(0) @binding(1) var<storage, read> world: array<u32>;
 @group(0) @binding(2) var<storage, read> views: array<MazeView>;
 @group(0) @binding(3) var<storage, read_write> obs: array<u32>;
 @group(0) @binding(4) var<storage, read_write> final_obs: array<u32>;
+// world[OFF_COLS..FIXED_WORDS]: columns, rows, floor/ceiling, light, GE, sprite.
+@group(0) @binding(5) var<uniform> tables: array<vec4<u32>, VIEW_VEC4S>;
 
-var<workgroup> frame_px: array<u32, 1764>;
-var<workgroup> spawn_px: array<u32, 1764>;
+var<workgroup> frame_pairs: array<u32, 2646>; // ENVS_PER_WG * PAIRS_PER_FRAME
+var<workgroup> spawn_pairs: array<u32, 2646>;
+
+// Word i of the render tables (i an OFF_* index of the world buffer at or past OFF_COLS).
+fn tab(i: u32) -> u32 {
+    let j = i - OFF_COLS;
+    return tables[j >> 2u][j & 3u];
+}
 
 struct Column {
     top: i32,
     bot: i32,
     iscale: i32,
     v0: i32,
+    slot: u32,
     texcol: u32,
     light: u32,
     spr: bool,
@@ -37,12 +69,14 @@ struct Sprite {
     bot: i32,
 }
 
-fn byte_at(b: u32) -> u32 {
-    return (world[b >> 2u] >> ((b & 3u) * 8u)) & 255u;
+// Texel b (byte index u * TEX_H + v) of texture slot `slot`.
+fn texel(slot: u32, b: u32) -> u32 {
+    let i = (slot % BANK_SLOTS) * TEX_WORDS + (b >> 2u);
+    return (bank_word(slot / BANK_SLOTS, i) >> ((b & 3u) * 8u)) & 255u;
 }
 
 fn sprite_texel(idx: u32) -> u32 {
-    return byte_at(OFF_SPRITE * 4u + idx);
+    return (tab(OFF_SPRITE + (idx >> 2u)) >> ((idx & 3u) * 8u)) & 255u;
 }
 
 // Cast one ray from (px, py) (local, 1/32 unit) along (rdx, rdy) (2.14): integer DDA with
@@ -134,7 +168,7 @@ fn cast_column(px: i32, py: i32, rdx: i32, rdy: i32, sp: Sprite, cc: i32) -> Col
         u = 63u - u;
     }
     let scale = i32(786432u / perp);
-    var light = world[OFF_LIGHT + min(perp >> 9u, LIGHT_N - 1u)];
+    var light = tab(OFF_LIGHT + min(perp >> 9u, LIGHT_N - 1u));
     if side == 1u {
         light = (light * 13u) >> 4u;
     }
@@ -148,7 +182,8 @@ fn cast_column(px: i32, py: i32, rdx: i32, rdy: i32, sp: Sprite, cc: i32) -> Col
     col.bot = CENTER_Y * 256 + VIEW_Z * scale;
     col.iscale = i32((perp * 64u) / 3u);
     col.v0 = ((CEILING - VIEW_Z) << 16u) + ((-119 * i32((perp * 64u) / 3u)) >> 1u);
-    col.texcol = (params.off_tex + slot * TEX_WORDS) * 4u + u * TEX_H;
+    col.slot = slot;
+    col.texcol = u * TEX_H;
     col.light = light;
     col.spr = spr;
     col.su = su;
@@ -159,80 +194,38 @@ fn cast_column(px: i32, py: i32, rdx: i32, rdy: i32, sp: Sprite, cc: i32) -> Col
 fn wall_texel(col: Column, r: u32) -> u32 {
     let v16 = col.v0 + i32(r) * col.iscale;
     let v = u32(clamp(v16 >> 16u, 0, i32(TEX_H) - 1));
-    return (byte_at(col.texcol + v) * col.light) >> 8u;
+    return (texel(col.slot, col.texcol + v) * col.light) >> 8u;
 }
 
-// Grey of source row r in column col (the 160x120 frame's pixel).
-fn sample(col: Column, sp: Sprite, r: u32) -> u32 {
+// Grey of source row r in column col without the sprite: the wall texel inside the wall
+// slice, else fc, the floor / ceiling grey of that row.
+fn shade(col: Column, r: u32, fc: u32) -> u32 {
+    let rc = i32(r * 256u + 128u);
+    var s = fc;
+    if rc >= col.top && rc < col.bot {
+        s = wall_texel(col, r);
+    }
+    return s;
+}
+
+// Grey of source row r in column col: the goal sprite's texel where it covers the row and is
+// not transparent, else shade().
+fn shade_spr(col: Column, sp: Sprite, r: u32, fc: u32) -> u32 {
+    var s = shade(col, r, fc);
     let rc = i32(r * 256u + 128u);
     if col.spr && rc >= sp.top && rc < sp.bot {
         let sv = u32(((rc - sp.top) * i32(SPR_H)) / (sp.bot - sp.top));
         let t = sprite_texel(col.su * SPR_H + sv);
         if t != 0u {
-            return t;
+            s = t;
         }
     }
-    if rc < col.top || rc >= col.bot {
-        return world[OFF_FC + r];
-    }
-    return wall_texel(col, r);
+    return s;
 }
 
 // The first source row whose centre is at or below y (1/256 pixel), in 0..=120.
 fn ceil_row(y: i32) -> u32 {
     return u32(clamp((y - 128 + 255) >> 8u, 0, 120));
-}
-
-// Vertical bilinear sums of one source column for the 42 output rows: ceiling and floor runs
-// from the filtered table, the pure wall run from two wall texels, the rest from sample().
-fn filter_column(col: Column, sp: Sprite, acc: ptr<function, array<u32, 42>>) {
-    let rt = ceil_row(col.top);
-    let rb = ceil_row(col.bot);
-    var oy_a = world[OFF_GE + max(rt, 1u) - 1u];
-    var oy_b = world[OFF_GE + rb];
-    var lo = clamp(world[OFF_GE + rt], oy_a, oy_b);
-    var hi = clamp(world[OFF_GE + max(rb, 1u) - 1u], lo, oy_b);
-    if col.spr {
-        oy_a = 0u;
-        oy_b = FRAME_W;
-        lo = 0u;
-        hi = 0u;
-    }
-    var oy = 0u;
-    // Ceiling run.
-    while oy < oy_a {
-        (*acc)[oy] = world[OFF_ROWS + 4u * oy + 3u];
-        oy += 1u;
-    }
-    // Upper wall edge (and sprite columns).
-    while oy < lo {
-        let rb = OFF_ROWS + 4u * oy;
-        let r0 = world[rb];
-        (*acc)[oy] = world[rb + 1u] * sample(col, sp, r0) + world[rb + 2u] * sample(col, sp, r0 + 1u);
-        oy += 1u;
-    }
-    // Pure wall run: both taps on the wall; v16 of row r0 + 1 is v16 of r0 plus iscale.
-    while oy < hi {
-        let rb = OFF_ROWS + 4u * oy;
-        let r0 = world[rb];
-        let v16 = col.v0 + i32(r0) * col.iscale;
-        let t0 = byte_at(col.texcol + u32(clamp(v16 >> 16u, 0, i32(TEX_H) - 1)));
-        let t1 = byte_at(col.texcol + u32(clamp((v16 + col.iscale) >> 16u, 0, i32(TEX_H) - 1)));
-        (*acc)[oy] = world[rb + 1u] * ((t0 * col.light) >> 8u) + world[rb + 2u] * ((t1 * col.light) >> 8u);
-        oy += 1u;
-    }
-    // Lower wall edge.
-    while oy < oy_b {
-        let rb = OFF_ROWS + 4u * oy;
-        let r0 = world[rb];
-        (*acc)[oy] = world[rb + 1u] * sample(col, sp, r0) + world[rb + 2u] * sample(col, sp, r0 + 1u);
-        oy += 1u;
-    }
-    // Floor run.
-    while oy < FRAME_W {
-        (*acc)[oy] = world[OFF_ROWS + 4u * oy + 3u];
-        oy += 1u;
-    }
 }
 
 // The goal sprite's screen box for a camera at world (x, y) looking along (sn, cs).
@@ -260,6 +253,18 @@ fn project_sprite(x: i32, y: i32, sn: i32, cs: i32) -> Sprite {
     return sp;
 }
 
+// The output rows [x, y) whose taps can reach the sprite's source rows; (42, 0) when the
+// sprite is not drawn.
+fn sprite_rows(sp: Sprite) -> vec2<u32> {
+    var rows = vec2<u32>(FRAME_W, 0u);
+    if sp.on {
+        let rs = ceil_row(sp.top);
+        let re = ceil_row(sp.bot);
+        rows = vec2<u32>(tab(OFF_GE + max(rs, 1u) - 1u), tab(OFF_GE + re));
+    }
+    return rows;
+}
+
 // A view set up once per frame: camera in local 1/32 units, sine, cosine, goal sprite.
 struct Camera {
     px: i32,
@@ -282,120 +287,208 @@ fn camera(x: i32, y: i32, h: u32) -> Camera {
     return cam;
 }
 
-// Output column ox (42 pixels) of the frame seen by cam.
-fn render_ox(cam: Camera, ox: u32, out: ptr<function, array<u32, 42>>) {
-    let px = cam.px;
-    let py = cam.py;
-    let sn = cam.sn;
-    let cs = cam.cs;
-    let sp = cam.sp;
-    let cb = OFF_COLS + 8u * ox;
-    var acc0: array<u32, 42>;
-    var acc1: array<u32, 42>;
-    for (var k = 0u; k < 2u; k++) {
-        let camx = bitcast<i32>(world[cb + k]);
-        let cc = bitcast<i32>(world[cb + 4u + k]);
-        let rdx = cs + ((sn * camx) >> 14u);
-        let rdy = -sn + ((cs * camx) >> 14u);
-        let col = cast_column(px, py, rdx, rdy, sp, cc);
-        if k == 0u {
-            filter_column(col, sp, &acc0);
-        } else {
-            filter_column(col, sp, &acc1);
-        }
-    }
-    let wx0 = world[cb + 2u];
-    let wx1 = world[cb + 3u];
-    for (var oy = 0u; oy < FRAME_W; oy++) {
-        (*out)[oy] = (wx0 * acc0[oy] + wx1 * acc1[oy] + (1u << 21u)) >> 22u;
-    }
+// The rays of one thread's two output columns ox and ox + 1: two source columns each.
+struct Rays {
+    a0: Column,
+    a1: Column,
+    b0: Column,
+    b1: Column,
 }
 
-// Pack pixels 4w..4w+4 of frame `which` (0 step, 1 spawn) into a word, with the noise
-// rectangle replaced by bytes of rng_u32(key, 16 + w) when noise is on.
-fn frame_word(which: u32, w: u32, key: u32) -> u32 {
-    let p = 4u * w;
-    var out = frame_px[p] | (frame_px[p + 1u] << 8u) | (frame_px[p + 2u] << 16u) | (frame_px[p + 3u] << 24u);
-    if which != 0u {
-        out = spawn_px[p] | (spawn_px[p + 1u] << 8u) | (spawn_px[p + 2u] << 16u) | (spawn_px[p + 3u] << 24u);
+// The ray of source column k (0, 1) of output column ox.
+fn ray(cam: Camera, ox: u32, k: u32) -> Column {
+    let cb = OFF_COLS + 8u * ox;
+    let camx = bitcast<i32>(tab(cb + k));
+    let cc = bitcast<i32>(tab(cb + 4u + k));
+    let rdx = cam.cs + ((cam.sn * camx) >> 14u);
+    let rdy = -cam.sn + ((cam.cs * camx) >> 14u);
+    return cast_column(cam.px, cam.py, rdx, rdy, cam.sp, cc);
+}
+
+fn cast_rays(cam: Camera, ox: u32) -> Rays {
+    var r: Rays;
+    r.a0 = ray(cam, ox, 0u);
+    r.a1 = ray(cam, ox, 1u);
+    r.b0 = ray(cam, ox + 1u, 0u);
+    r.b1 = ray(cam, ox + 1u, 1u);
+    return r;
+}
+
+// OpenCV-style integer bilinear (11-bit weights, one rounding): the output pixel of two
+// source columns (weights wx.z, wx.w of the column table) from their taps s00, s01 (column
+// 0, rows r0, r0 + 1) and s10, s11 (column 1), row weights row.y, row.z.
+fn blend(wx: vec4<u32>, row: vec4<u32>, s00: u32, s01: u32, s10: u32, s11: u32) -> u32 {
+    let acc0 = row.y * s00 + row.z * s01;
+    let acc1 = row.y * s10 + row.z * s11;
+    return (wx.z * acc0 + wx.w * acc1 + (1u << 21u)) >> 22u;
+}
+
+// Output pixel of columns c0, c1 in row `row` without the sprite.
+fn pixel(c0: Column, c1: Column, wx: vec4<u32>, row: vec4<u32>) -> u32 {
+    let r = row.x;
+    let f0 = row.w & 0xFFFFu;
+    let f1 = row.w >> 16u;
+    return blend(wx, row, shade(c0, r, f0), shade(c0, r + 1u, f1), shade(c1, r, f0), shade(c1, r + 1u, f1));
+}
+
+// Output pixel of columns c0, c1 in row `row` with the sprite of their view.
+fn pixel_spr(c0: Column, c1: Column, sp: Sprite, wx: vec4<u32>, row: vec4<u32>) -> u32 {
+    let r = row.x;
+    let f0 = row.w & 0xFFFFu;
+    let f1 = row.w >> 16u;
+    return blend(wx, row, shade_spr(c0, sp, r, f0), shade_spr(c0, sp, r + 1u, f1), shade_spr(c1, sp, r, f0), shade_spr(c1, sp, r + 1u, f1));
+}
+
+// The thread's packed pixel pair of output row oy: view b, or the max of views b and a when
+// `two` (the last two tics saw different poses).
+fn row_pair(rb: Rays, ra: Rays, two: bool, wxa: vec4<u32>, wxb: vec4<u32>, oy: u32) -> u32 {
+    let row = tables[U_ROWS + oy];
+    var p0 = pixel(rb.a0, rb.a1, wxa, row);
+    var p1 = pixel(rb.b0, rb.b1, wxb, row);
+    if two {
+        p0 = max(p0, pixel(ra.a0, ra.a1, wxa, row));
+        p1 = max(p1, pixel(ra.b0, ra.b1, wxb, row));
     }
+    return p0 | (p1 << 8u);
+}
+
+// row_pair() with the goal sprite (for the rows it can cover).
+fn row_pair_spr(rb: Rays, ra: Rays, two: bool, sb: Sprite, sa: Sprite, wxa: vec4<u32>, wxb: vec4<u32>, oy: u32) -> u32 {
+    let row = tables[U_ROWS + oy];
+    var p0 = pixel_spr(rb.a0, rb.a1, sb, wxa, row);
+    var p1 = pixel_spr(rb.b0, rb.b1, sb, wxb, row);
+    if two {
+        p0 = max(p0, pixel_spr(ra.a0, ra.a1, sa, wxa, row));
+        p1 = max(p1, pixel_spr(ra.b0, ra.b1, sa, wxb, row));
+    }
+    return p0 | (p1 << 8u);
+}
+
+// The noise bytes of frame word w: 255 << 8j where pixel 4w + j is in the noise rectangle.
+fn noise_mask(w: u32, j: u32) -> u32 {
+    let q = 4u * w + j;
+    let x = q % FRAME_W;
+    let y = q / FRAME_W;
+    return select(0u, 255u << (8u * j), x >= NOISE_X0 && x < NOISE_X1 && y >= NOISE_Y0 && y < NOISE_Y1);
+}
+
+// Frame word w from its packed pairs, the noise rectangle replaced by bytes of
+// rng_u32(key, 16 + w) when noise is on.
+fn frame_word(lo: u32, hi: u32, w: u32, key: u32) -> u32 {
+    var out = lo | (hi << 16u);
     if params.noise != 0u {
-        let noise = rng_u32(key, 16u + w);
-        var j = 0u;
-        while j < 4u {
-            let q = 4u * w + j;
-            let x = q % FRAME_W;
-            let y = q / FRAME_W;
-            if x >= NOISE_X0 && x < NOISE_X1 && y >= NOISE_Y0 && y < NOISE_Y1 {
-                out = (out & ~(255u << (8u * j))) | (noise & (255u << (8u * j)));
-            }
-            j += 1u;
-        }
+        let m = noise_mask(w, 0u) | noise_mask(w, 1u) | noise_mask(w, 2u) | noise_mask(w, 3u);
+        out = (out & ~m) | (rng_u32(key, 16u + w) & m);
     }
     return out;
 }
 
-// 48 = RENDER_WG in src/env/maze/gpu.rs.
-@compute @workgroup_size(48)
+// 64 = RENDER_WG in src/env/maze/gpu.rs.
+@compute @workgroup_size(64)
 fn render_main(
     @builtin(workgroup_id) wid: vec3<u32>,
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) tid: u32,
 ) {
-    let e = wid.x + wid.y * nwg.x;
-    if e >= params.num_envs {
-        return;
+    let le = min(tid / PAIRS, ENVS_PER_WG - 1u);
+    let t = tid - le * PAIRS;
+    let e = (wid.x + wid.y * nwg.x) * ENVS_PER_WG + le;
+    // Thread 63 and the envs past the batch's end only take part in the barrier.
+    let live = e < params.num_envs && t < PAIRS;
+    let pb = le * PAIRS_PER_FRAME;
+    var v: MazeView;
+    if live {
+        v = views[e];
     }
-    let v = views[e];
-    if tid < FRAME_W {
-        let ox = tid;
-        var col: array<u32, 42>;
-        var col_a: array<u32, 42>;
+    if live {
+        let ox = 2u * t;
+        let wxa = tables[2u * ox];
+        let wxb = tables[2u * ox + 2u];
         if v.nviews > 0u {
-            render_ox(camera(v.bx, v.by, v.bh), ox, &col);
+            let cam_b = camera(v.bx, v.by, v.bh);
+            let rb = cast_rays(cam_b, ox);
             // View A equals view B when the last tic moved nothing: its frame is the same.
-            if v.nviews > 1u && (v.ax != v.bx || v.ay != v.by || v.ah != v.bh) {
-                render_ox(camera(v.ax, v.ay, v.ah), ox, &col_a);
-                for (var oy = 0u; oy < FRAME_W; oy++) {
-                    col[oy] = max(col[oy], col_a[oy]);
-                }
+            let two = v.nviews > 1u && (v.ax != v.bx || v.ay != v.by || v.ah != v.bh);
+            var cam_a = cam_b;
+            var ra = rb;
+            if two {
+                cam_a = camera(v.ax, v.ay, v.ah);
+                ra = cast_rays(cam_a, ox);
             }
-            for (var oy = 0u; oy < FRAME_W; oy++) {
-                frame_px[oy * FRAME_W + ox] = col[oy];
+            let sb = sprite_rows(cam_b.sp);
+            let sa = sprite_rows(cam_a.sp);
+            let s0 = min(sb.x, sa.x);
+            let s1 = max(max(sb.y, sa.y), s0);
+            var oy = 0u;
+            while oy < s0 {
+                frame_pairs[pb + oy * PAIRS + t] = row_pair(rb, ra, two, wxa, wxb, oy);
+                oy += 1u;
+            }
+            while oy < s1 {
+                frame_pairs[pb + oy * PAIRS + t] = row_pair_spr(rb, ra, two, cam_b.sp, cam_a.sp, wxa, wxb, oy);
+                oy += 1u;
+            }
+            while oy < FRAME_W {
+                frame_pairs[pb + oy * PAIRS + t] = row_pair(rb, ra, two, wxa, wxb, oy);
+                oy += 1u;
             }
         }
         if v.spawn != 0u {
-            render_ox(camera(v.sx, v.sy, v.sh), ox, &col);
-            for (var oy = 0u; oy < FRAME_W; oy++) {
-                spawn_px[oy * FRAME_W + ox] = col[oy];
+            let cam_s = camera(v.sx, v.sy, v.sh);
+            let rs = cast_rays(cam_s, ox);
+            let ss = sprite_rows(cam_s.sp);
+            let s1 = max(ss.y, ss.x);
+            var oy = 0u;
+            while oy < ss.x {
+                spawn_pairs[pb + oy * PAIRS + t] = row_pair(rs, rs, false, wxa, wxb, oy);
+                oy += 1u;
+            }
+            while oy < s1 {
+                spawn_pairs[pb + oy * PAIRS + t] = row_pair_spr(rs, rs, false, cam_s.sp, cam_s.sp, wxa, wxb, oy);
+                oy += 1u;
+            }
+            while oy < FRAME_W {
+                spawn_pairs[pb + oy * PAIRS + t] = row_pair(rs, rs, false, wxa, wxb, oy);
+                oy += 1u;
             }
         }
     }
     workgroupBarrier();
+    if !live {
+        return;
+    }
     let base = e * 4u * FRAME_WORDS;
-    var w = tid;
-    while w < FRAME_WORDS {
+    // The new frame of an env that stepped on: with SHIFT the stack moves down a frame here,
+    // else the host's copies already moved it.
+    let n_step = select(0u, FRAME_WORDS, v.nviews > 0u && v.spawn == 0u);
+    var w = t;
+    while w < n_step {
+        let o = base + w;
+        if SHIFT != 0u {
+            obs[o] = obs[o + FRAME_WORDS];
+            obs[o + FRAME_WORDS] = obs[o + 2u * FRAME_WORDS];
+            obs[o + 2u * FRAME_WORDS] = obs[o + 3u * FRAME_WORDS];
+        }
+        obs[o + 3u * FRAME_WORDS] = frame_word(frame_pairs[pb + 2u * w], frame_pairs[pb + 2u * w + 1u], w, v.key_frame);
+        w += PAIRS;
+    }
+    // An env that restarted: the finished episode's last stack goes to final_obs, the new
+    // episode's stack is zeros and its spawn frame.
+    let n_spawn = select(0u, FRAME_WORDS, v.spawn != 0u);
+    w = t;
+    while w < n_spawn {
         let o = base + w;
         if v.nviews > 0u {
-            let nf = frame_word(0u, w, v.key_frame);
-            if v.spawn != 0u {
-                final_obs[o] = obs[o + FRAME_WORDS];
-                final_obs[o + FRAME_WORDS] = obs[o + 2u * FRAME_WORDS];
-                final_obs[o + 2u * FRAME_WORDS] = obs[o + 3u * FRAME_WORDS];
-                final_obs[o + 3u * FRAME_WORDS] = nf;
-            } else {
-                obs[o] = obs[o + FRAME_WORDS];
-                obs[o + FRAME_WORDS] = obs[o + 2u * FRAME_WORDS];
-                obs[o + 2u * FRAME_WORDS] = obs[o + 3u * FRAME_WORDS];
-                obs[o + 3u * FRAME_WORDS] = nf;
-            }
+            let old = o + SHIFT * FRAME_WORDS;
+            final_obs[o] = obs[old];
+            final_obs[o + FRAME_WORDS] = obs[old + FRAME_WORDS];
+            final_obs[o + 2u * FRAME_WORDS] = obs[old + 2u * FRAME_WORDS];
+            final_obs[o + 3u * FRAME_WORDS] = frame_word(frame_pairs[pb + 2u * w], frame_pairs[pb + 2u * w + 1u], w, v.key_frame);
         }
-        if v.spawn != 0u {
-            obs[o] = 0u;
-            obs[o + FRAME_WORDS] = 0u;
-            obs[o + 2u * FRAME_WORDS] = 0u;
-            obs[o + 3u * FRAME_WORDS] = frame_word(1u, w, v.key_spawn);
-        }
-        w += 48u;
+        obs[o] = 0u;
+        obs[o + FRAME_WORDS] = 0u;
+        obs[o + 2u * FRAME_WORDS] = 0u;
+        obs[o + 3u * FRAME_WORDS] = frame_word(spawn_pairs[pb + 2u * w], spawn_pairs[pb + 2u * w + 1u], w, v.key_spawn);
+        w += PAIRS;
     }
 }

@@ -337,22 +337,53 @@ pub fn reset_env(wd: World, e: u32, s: &mut MazeState, v: &mut MazeView) {
 
 // ---- render.wgsl ------------------------------------------------------------------------
 
-#[inline(always)]
-fn sprite_texel(wd: World, idx: u32) -> u32 {
-    wd.b[OFF_SPRITE * 4 + idx as usize] as u32
+/// Threads of one env in the render workgroup (`PAIRS`): thread `t` draws output columns
+/// `2t` and `2t + 1`.
+pub const PAIRS: usize = FRAME / 2;
+/// Packed pixel pairs of one frame (`PAIRS_PER_FRAME`): pair `(oy, t)` at `PAIRS * oy + t`,
+/// so frame word `w` is pairs `2w` and `2w + 1`.
+pub const PAIRS_PER_FRAME: usize = FRAME * PAIRS;
+
+/// The render's tables as fixed-size arrays (the WGSL `tables` uniform; the same words of the
+/// world buffer).
+#[derive(Clone, Copy)]
+struct Tables<'a> {
+    cols: &'a [[u32; 8]; FRAME],
+    rows: &'a [[u32; 4]; FRAME],
+    fc: &'a [u32; SRC_H as usize],
+    light: &'a [u32; LIGHT_N],
+    ge: &'a [u32; GE_N],
+    sprite: &'a [u8; SPR_W * SPR_H],
+}
+
+fn tables(wd: World<'_>) -> Tables<'_> {
+    fn at<const N: usize, T: bytemuck::Pod>(wd: World<'_>, off: usize) -> &[T; N] {
+        let words = N * std::mem::size_of::<T>() / 4;
+        let s: &[T] = bytemuck::cast_slice(&wd.w[off..off + words]);
+        s.try_into().expect("table size")
+    }
+    Tables {
+        cols: bytemuck::cast_ref(at::<{ 8 * FRAME }, u32>(wd, OFF_COLS)),
+        rows: bytemuck::cast_ref(at::<{ 4 * FRAME }, u32>(wd, OFF_ROWS)),
+        fc: at(wd, OFF_FC),
+        light: at(wd, OFF_LIGHT),
+        ge: at(wd, OFF_GE),
+        sprite: at(wd, OFF_SPRITE),
+    }
 }
 
 /// What one source column shows: its wall slice and the goal sprite's part in it.
 #[derive(Clone, Copy)]
-struct Column {
+struct Column<'a> {
     top: i32,
     bot: i32,
     iscale: i32,
     /// `v16` of source row 0: `(87 << 16) + ((-119 * iscale) >> 1)`, so that row r's
     /// `v16 = v0 + r * iscale` (equal to `(87 << 16) + (((2r + 1 - 120) * iscale) >> 1)`).
     v0: i32,
-    /// Byte offset of the hit texture column in the world buffer.
-    texcol: u32,
+    /// The hit texture column: texels `u * TEX_H ..` of texture slot `slot` (WGSL keeps
+    /// `slot` and `texcol = u * TEX_H` and reads the same bytes from its texture banks).
+    tc: &'a [u8; TEX_H],
     light: u32,
     spr: bool,
     su: u32,
@@ -369,10 +400,31 @@ struct Sprite {
     bot: i32,
 }
 
+/// Texture column `texcol` (`u * TEX_H`) of texture slot `slot`.
+#[inline(always)]
+fn texture_column(wd: World<'_>, slot: u32, texcol: u32) -> &[u8; TEX_H] {
+    let b = (wd.p.off_tex as usize + slot as usize * TEX_WORDS) * 4 + texcol as usize;
+    wd.b[b..b + TEX_H].try_into().expect("texture column")
+}
+
+#[inline(always)]
+fn sprite_texel(tb: &Tables, idx: u32) -> u32 {
+    tb.sprite[idx as usize] as u32
+}
+
 /// Cast one ray from (px, py) (local, 1/32 unit) along (rdx, rdy) (2.14) through the grid
 /// (integer DDA: crossing times scaled by |rdx|·|rdy|), and build its column.
 #[inline(always)]
-fn cast_column(wd: World, px: i32, py: i32, rdx: i32, rdy: i32, sp: Sprite, cc: i32) -> Column {
+fn cast_column<'a>(
+    wd: World<'a>,
+    tb: &Tables,
+    px: i32,
+    py: i32,
+    rdx: i32,
+    rdy: i32,
+    sp: Sprite,
+    cc: i32,
+) -> Column<'a> {
     let mut cx = px >> 9;
     let mut cy = py >> 9;
     let ax = rdx.unsigned_abs();
@@ -459,7 +511,7 @@ fn cast_column(wd: World, px: i32, py: i32, rdx: i32, rdy: i32, sp: Sprite, cc: 
         u = 63 - u;
     }
     let scale = (786432 / perp) as i32;
-    let mut light = wd.w[OFF_LIGHT + (perp >> 9).min(LIGHT_N as u32 - 1) as usize];
+    let mut light = tb.light[(perp >> 9).min(LIGHT_N as u32 - 1) as usize];
     if side == 1 {
         light = (light * 13) >> 4;
     }
@@ -473,7 +525,7 @@ fn cast_column(wd: World, px: i32, py: i32, rdx: i32, rdy: i32, sp: Sprite, cc: 
         bot: CENTER_Y * 256 + VIEW_Z * scale,
         iscale: ((perp * 64) / 3) as i32,
         v0: ((CEILING - VIEW_Z) << 16) + ((-119 * ((perp * 64) / 3) as i32) >> 1),
-        texcol: (wd.p.off_tex + slot * TEX_WORDS as u32) * 4 + u * TEX_H as u32,
+        tc: texture_column(wd, slot, u * TEX_H as u32),
         light,
         spr,
         su,
@@ -482,93 +534,51 @@ fn cast_column(wd: World, px: i32, py: i32, rdx: i32, rdy: i32, sp: Sprite, cc: 
 
 /// Shaded wall texel of source row `r` (a row inside the column's wall slice).
 #[inline(always)]
-fn wall_texel(wd: World, col: &Column, r: u32) -> u32 {
-    let v16 = col.v0 + r as i32 * col.iscale;
+fn wall_texel(col: &Column, r: u32) -> u32 {
+    let v16 = col.v0.wrapping_add((r as i32).wrapping_mul(col.iscale));
     let v = (v16 >> 16).clamp(0, TEX_H as i32 - 1) as u32;
-    (wd.b[(col.texcol + v) as usize] as u32 * col.light) >> 8
+    (col.tc[v as usize] as u32 * col.light) >> 8
 }
 
-/// Grey of source row `r` in column `col` (the 160×120 frame's pixel).
+/// Grey of source row `r` in column `col` without the sprite: the wall texel inside the wall
+/// slice, else `fc`, the floor / ceiling grey of that row.
 #[inline(always)]
-fn sample(wd: World, col: &Column, sp: &Sprite, r: u32) -> u32 {
+fn shade(col: &Column, r: u32, fc: u32) -> u32 {
+    let rc = (r * 256 + 128) as i32;
+    let mut s = fc;
+    if rc >= col.top && rc < col.bot {
+        s = wall_texel(col, r);
+    }
+    s
+}
+
+/// Grey of source row `r` in column `col`: the goal sprite's texel where it covers the row
+/// and is not transparent, else [`shade`].
+#[inline(always)]
+fn shade_spr(tb: &Tables, col: &Column, sp: &Sprite, r: u32, fc: u32) -> u32 {
+    let mut s = shade(col, r, fc);
     let rc = (r * 256 + 128) as i32;
     if col.spr && rc >= sp.top && rc < sp.bot {
         let sv = (((rc - sp.top) * SPR_H as i32) / (sp.bot - sp.top)) as u32;
-        let t = sprite_texel(wd, col.su * SPR_H as u32 + sv);
+        let t = sprite_texel(tb, col.su * SPR_H as u32 + sv);
         if t != 0 {
-            return t;
+            s = t;
         }
     }
-    if rc < col.top || rc >= col.bot {
-        return wd.w[OFF_FC + r as usize];
-    }
-    wall_texel(wd, col, r)
+    s
+}
+
+/// Grey of source row `r` in column `col` (the 160×120 frame's pixel): [`shade_spr`] with
+/// the row's floor / ceiling grey.
+#[inline(always)]
+fn sample(tb: &Tables, col: &Column, sp: &Sprite, r: u32) -> u32 {
+    shade_spr(tb, col, sp, r, tb.fc[r as usize])
 }
 
 /// The first source row whose centre is at or below `y` (1/256 pixel), in 0..=120.
 #[inline(always)]
 fn ceil_row(y: i32) -> u32 {
     ((y - 128 + 255) >> 8).clamp(0, SRC_H as i32) as u32
-}
-
-/// Vertical bilinear sums of one source column for the 42 output rows: ceiling and floor
-/// runs from the filtered table, the pure wall run from two wall texels, the rest (wall
-/// edges, sprite) from [`sample`]. Every run gives what `sample` would.
-#[inline(always)]
-fn filter_column(wd: World, col: &Column, sp: &Sprite, acc: &mut [u32; FRAME]) {
-    let rt = ceil_row(col.top);
-    let rb = ceil_row(col.bot);
-    let mut oy_a = wd.w[OFF_GE + rt.max(1) as usize - 1];
-    let mut oy_b = wd.w[OFF_GE + rb as usize];
-    let mut lo = wd.w[OFF_GE + rt as usize].clamp(oy_a, oy_b);
-    let mut hi = wd.w[OFF_GE + rb.max(1) as usize - 1].clamp(lo, oy_b);
-    if col.spr {
-        oy_a = 0;
-        oy_b = FRAME as u32;
-        lo = 0;
-        hi = 0;
-    }
-    let rows: &[u32; 4 * FRAME] = wd.w[OFF_ROWS..OFF_ROWS + 4 * FRAME].try_into().unwrap();
-    let (oy_a, lo, hi, oy_b) = (
-        (oy_a as usize).min(FRAME),
-        (lo as usize).min(FRAME),
-        (hi as usize).min(FRAME),
-        (oy_b as usize).min(FRAME),
-    );
-    // Ceiling run.
-    for oy in 0..oy_a {
-        acc[oy] = rows[4 * oy + 3];
-    }
-    // Upper wall edge (and sprite columns).
-    for oy in oy_a..lo {
-        let r0 = rows[4 * oy];
-        acc[oy] = rows[4 * oy + 1] * sample(wd, col, sp, r0)
-            + rows[4 * oy + 2] * sample(wd, col, sp, r0 + 1);
-    }
-    // Pure wall run: both taps on the wall; v16 of row r0 + 1 is v16 of r0 plus iscale.
-    let tc: &[u8; TEX_H] = wd.b[col.texcol as usize..col.texcol as usize + TEX_H]
-        .try_into()
-        .unwrap();
-    for (a, row) in acc[lo..hi]
-        .iter_mut()
-        .zip(rows[4 * lo..4 * hi].chunks_exact(4))
-    {
-        let r0 = row[0];
-        let v16 = col.v0 + r0 as i32 * col.iscale;
-        let t0 = tc[(v16 >> 16).clamp(0, TEX_H as i32 - 1) as usize] as u32;
-        let t1 = tc[((v16 + col.iscale) >> 16).clamp(0, TEX_H as i32 - 1) as usize] as u32;
-        *a = row[1] * ((t0 * col.light) >> 8) + row[2] * ((t1 * col.light) >> 8);
-    }
-    // Lower wall edge.
-    for oy in hi.max(lo)..oy_b {
-        let r0 = rows[4 * oy];
-        acc[oy] = rows[4 * oy + 1] * sample(wd, col, sp, r0)
-            + rows[4 * oy + 2] * sample(wd, col, sp, r0 + 1);
-    }
-    // Floor run.
-    for oy in oy_b.max(oy_a)..FRAME {
-        acc[oy] = rows[4 * oy + 3];
-    }
 }
 
 /// The goal sprite's screen box for a camera at world (x, y) looking along fine angle
@@ -599,6 +609,19 @@ fn project_sprite(wd: World, x: i32, y: i32, sn: i32, cs: i32) -> Sprite {
     sp
 }
 
+/// The output rows `[.0, .1)` whose taps can reach the sprite's source rows; `(42, 0)` when
+/// the sprite is not drawn.
+#[inline(always)]
+fn sprite_rows(tb: &Tables, sp: &Sprite) -> (u32, u32) {
+    let mut rows = (FRAME as u32, 0);
+    if sp.on {
+        let rs = ceil_row(sp.top);
+        let re = ceil_row(sp.bot);
+        rows = (tb.ge[rs.max(1) as usize - 1], tb.ge[re as usize]);
+    }
+    rows
+}
+
 /// A view set up once per frame: camera in local 1/32 units, its fine-angle sine and
 /// cosine, and the goal sprite's projection.
 #[derive(Clone, Copy)]
@@ -625,105 +648,290 @@ pub fn camera(wd: World, x: i32, y: i32, h: u32) -> Camera {
     }
 }
 
-/// Output column `ox` (42 pixels) of the 42×42 frame seen by `cam`: two rays (its two
-/// bilinear source columns), 42×2 source rows each, OpenCV-style integer bilinear (11-bit
-/// weights, one rounding at the end).
-pub fn render_ox(wd: World, cam: &Camera, ox: u32, out: &mut [u32; FRAME]) {
-    let (px, py, sn, cs, sp) = (cam.px, cam.py, cam.sn, cam.cs, cam.sp);
-    let cb = OFF_COLS + 8 * ox as usize;
-    let mut acc = [[0u32; FRAME]; 2];
-    for (k, acc_k) in acc.iter_mut().enumerate() {
-        let camx = wd.w[cb + k] as i32;
-        let cc = wd.w[cb + 4 + k] as i32;
-        let rdx = cs + ((sn * camx) >> 14);
-        let rdy = -sn + ((cs * camx) >> 14);
-        let col = cast_column(wd, px, py, rdx, rdy, sp, cc);
-        filter_column(wd, &col, &sp, acc_k);
-    }
-    let wx0 = wd.w[cb + 2];
-    let wx1 = wd.w[cb + 3];
-    for oy in 0..FRAME {
-        out[oy] = (wx0 * acc[0][oy] + wx1 * acc[1][oy] + (1 << 21)) >> 22;
+/// The rays of one thread's two output columns `ox` and `ox + 1`: two source columns each.
+#[derive(Clone, Copy)]
+struct Rays<'a> {
+    a0: Column<'a>,
+    a1: Column<'a>,
+    b0: Column<'a>,
+    b1: Column<'a>,
+}
+
+/// The ray of source column `k` (0, 1) of output column `ox`.
+#[inline(always)]
+fn ray<'a>(wd: World<'a>, tb: &Tables, cam: &Camera, ox: u32, k: u32) -> Column<'a> {
+    let cb = &tb.cols[ox as usize];
+    let camx = cb[k as usize] as i32;
+    let cc = cb[4 + k as usize] as i32;
+    let rdx = cam.cs + ((cam.sn * camx) >> 14);
+    let rdy = -cam.sn + ((cam.cs * camx) >> 14);
+    cast_column(wd, tb, cam.px, cam.py, rdx, rdy, cam.sp, cc)
+}
+
+#[inline(always)]
+fn cast_rays<'a>(wd: World<'a>, tb: &Tables, cam: &Camera, ox: u32) -> Rays<'a> {
+    Rays {
+        a0: ray(wd, tb, cam, ox, 0),
+        a1: ray(wd, tb, cam, ox, 1),
+        b0: ray(wd, tb, cam, ox + 1, 0),
+        b1: ray(wd, tb, cam, ox + 1, 1),
     }
 }
 
-/// Pack pixels `4w..4w+4` of a frame into a word, the noise rectangle replaced by bytes of
+/// OpenCV-style integer bilinear (11-bit weights, one rounding): the output pixel of two
+/// source columns (weights `wx[2]`, `wx[3]` of the column table) from their taps `s00`, `s01`
+/// (column 0, rows r0, r0 + 1) and `s10`, `s11` (column 1), row weights `row[1]`, `row[2]`.
+#[inline(always)]
+fn blend(wx: &[u32; 8], row: &[u32; 4], s00: u32, s01: u32, s10: u32, s11: u32) -> u32 {
+    let acc0 = row[1] * s00 + row[2] * s01;
+    let acc1 = row[1] * s10 + row[2] * s11;
+    (wx[2] * acc0 + wx[3] * acc1 + (1 << 21)) >> 22
+}
+
+/// Output pixel of columns `c0`, `c1` in row `row` without the sprite.
+#[inline(always)]
+fn pixel(c0: &Column, c1: &Column, wx: &[u32; 8], row: &[u32; 4]) -> u32 {
+    let r = row[0];
+    let f0 = row[3] & 0xFFFF;
+    let f1 = row[3] >> 16;
+    blend(
+        wx,
+        row,
+        shade(c0, r, f0),
+        shade(c0, r + 1, f1),
+        shade(c1, r, f0),
+        shade(c1, r + 1, f1),
+    )
+}
+
+/// Output pixel of columns `c0`, `c1` in row `row` with the sprite of their view.
+#[inline(always)]
+fn pixel_spr(
+    tb: &Tables,
+    c0: &Column,
+    c1: &Column,
+    sp: &Sprite,
+    wx: &[u32; 8],
+    row: &[u32; 4],
+) -> u32 {
+    let r = row[0];
+    let f0 = row[3] & 0xFFFF;
+    let f1 = row[3] >> 16;
+    blend(
+        wx,
+        row,
+        shade_spr(tb, c0, sp, r, f0),
+        shade_spr(tb, c0, sp, r + 1, f1),
+        shade_spr(tb, c1, sp, r, f0),
+        shade_spr(tb, c1, sp, r + 1, f1),
+    )
+}
+
+/// The thread's packed pixel pair of output row `oy`: view `rb`, or the max of views `rb`
+/// and `ra` when `two` (the last two tics saw different poses).
+#[inline(always)]
+fn row_pair(tb: &Tables, rb: &Rays, ra: &Rays, two: bool, ox: usize, oy: usize) -> u32 {
+    let row = &tb.rows[oy];
+    let (wxa, wxb) = (&tb.cols[ox], &tb.cols[ox + 1]);
+    let mut p0 = pixel(&rb.a0, &rb.a1, wxa, row);
+    let mut p1 = pixel(&rb.b0, &rb.b1, wxb, row);
+    if two {
+        p0 = p0.max(pixel(&ra.a0, &ra.a1, wxa, row));
+        p1 = p1.max(pixel(&ra.b0, &ra.b1, wxb, row));
+    }
+    p0 | (p1 << 8)
+}
+
+/// [`row_pair`] with the goal sprite (for the rows it can cover).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn row_pair_spr(
+    tb: &Tables,
+    rb: &Rays,
+    ra: &Rays,
+    two: bool,
+    sb: &Sprite,
+    sa: &Sprite,
+    ox: usize,
+    oy: usize,
+) -> u32 {
+    let row = &tb.rows[oy];
+    let (wxa, wxb) = (&tb.cols[ox], &tb.cols[ox + 1]);
+    let mut p0 = pixel_spr(tb, &rb.a0, &rb.a1, sb, wxa, row);
+    let mut p1 = pixel_spr(tb, &rb.b0, &rb.b1, sb, wxb, row);
+    if two {
+        p0 = p0.max(pixel_spr(tb, &ra.a0, &ra.a1, sa, wxa, row));
+        p1 = p1.max(pixel_spr(tb, &ra.b0, &ra.b1, sa, wxb, row));
+    }
+    p0 | (p1 << 8)
+}
+
+/// The column phase of one thread for one frame: its pixel pairs of rows `0..42` into
+/// `out`, the rows `[s0, s1)` with the sprite. (The WGSL loops store each pair straight into
+/// workgroup memory; the twin keeps the thread's 42 pairs together so that the row loops
+/// vectorise.)
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn frame_rows(
+    tb: &Tables,
+    rb: &Rays,
+    ra: &Rays,
+    two: bool,
+    sb: &Sprite,
+    sa: &Sprite,
+    s0: u32,
+    s1: u32,
+    ox: usize,
+    out: &mut [u32; FRAME],
+) {
+    let (s0, s1) = ((s0 as usize).min(FRAME), (s1 as usize).min(FRAME));
+    for (oy, o) in out.iter_mut().enumerate().take(s0) {
+        *o = row_pair(tb, rb, ra, two, ox, oy);
+    }
+    for (oy, o) in out.iter_mut().enumerate().take(s1).skip(s0) {
+        *o = row_pair_spr(tb, rb, ra, two, sb, sa, ox, oy);
+    }
+    for (oy, o) in out.iter_mut().enumerate().skip(s1.max(s0)) {
+        *o = row_pair(tb, rb, ra, two, ox, oy);
+    }
+}
+
+/// Output columns `2t` and `2t + 1` (thread `t`'s pairs, 42 rows) of the step frame of view
+/// `v` (max of views A and B) into `out`, or nothing when the view has no step frame.
+fn step_pairs(wd: World, tb: &Tables, v: &MazeView, t: usize, out: &mut [u32; FRAME]) -> bool {
+    if v.nviews == 0 {
+        return false;
+    }
+    let ox = 2 * t;
+    let cam_b = camera(wd, v.bx, v.by, v.bh);
+    let rb = cast_rays(wd, tb, &cam_b, ox as u32);
+    // View A equals view B when the last tic moved nothing: its frame is the same.
+    let two = v.nviews > 1 && (v.ax != v.bx || v.ay != v.by || v.ah != v.bh);
+    let mut cam_a = cam_b;
+    let mut ra = rb;
+    if two {
+        cam_a = camera(wd, v.ax, v.ay, v.ah);
+        ra = cast_rays(wd, tb, &cam_a, ox as u32);
+    }
+    let sb = sprite_rows(tb, &cam_b.sp);
+    let sa = sprite_rows(tb, &cam_a.sp);
+    let s0 = sb.0.min(sa.0);
+    let s1 = sb.1.max(sa.1).max(s0);
+    frame_rows(tb, &rb, &ra, two, &cam_b.sp, &cam_a.sp, s0, s1, ox, out);
+    true
+}
+
+/// Output columns `2t` and `2t + 1` of the spawn frame of camera `cam` into `out`.
+fn spawn_pairs(wd: World, tb: &Tables, cam: &Camera, t: usize, out: &mut [u32; FRAME]) {
+    let ox = 2 * t;
+    let rs = cast_rays(wd, tb, cam, ox as u32);
+    let ss = sprite_rows(tb, &cam.sp);
+    let s1 = ss.1.max(ss.0);
+    frame_rows(tb, &rs, &rs, false, &cam.sp, &cam.sp, ss.0, s1, ox, out);
+}
+
+/// Output column `ox` (42 pixels) of the 42×42 frame seen by `cam` (the one-view frame
+/// [`render_env`] draws; for tests and tools).
+pub fn render_ox(wd: World, cam: &Camera, ox: u32, out: &mut [u32; FRAME]) {
+    let tb = tables(wd);
+    let mut pairs = [0u32; FRAME];
+    spawn_pairs(wd, &tb, cam, ox as usize / 2, &mut pairs);
+    for oy in 0..FRAME {
+        out[oy] = (pairs[oy] >> (8 * (ox % 2))) & 255;
+    }
+}
+
+/// The noise bytes of frame word `w`: `255 << 8j` where pixel `4w + j` is in the noise
+/// rectangle.
+#[inline(always)]
+fn noise_mask(w: u32, j: u32) -> u32 {
+    let q = 4 * w + j;
+    let x = q % FRAME as u32;
+    let y = q / FRAME as u32;
+    if x >= NOISE_X0 && x < NOISE_X1 && y >= NOISE_Y0 && y < NOISE_Y1 {
+        255 << (8 * j)
+    } else {
+        0
+    }
+}
+
+/// Frame word `w` from its packed pairs, the noise rectangle replaced by bytes of
 /// `rng_u32(key, 16 + w)` when noise is on.
 #[inline(always)]
-fn frame_word(wd: World, px: &[u32], w: u32, key: u32) -> u32 {
-    let p = (4 * w) as usize;
-    let mut out = px[p] | (px[p + 1] << 8) | (px[p + 2] << 16) | (px[p + 3] << 24);
+fn frame_word(wd: World, lo: u32, hi: u32, w: u32, key: u32) -> u32 {
+    let mut out = lo | (hi << 16);
     if wd.p.noise != 0 {
-        let noise = rng_u32(key, 16 + w);
-        let mut j = 0u32;
-        while j < 4 {
-            let q = 4 * w + j;
-            let x = q % FRAME as u32;
-            let y = q / FRAME as u32;
-            if x >= NOISE_X0 && x < NOISE_X1 && y >= NOISE_Y0 && y < NOISE_Y1 {
-                out = (out & !(255u32 << (8 * j))) | (noise & (255u32 << (8 * j)));
-            }
-            j += 1;
-        }
+        let m = noise_mask(w, 0) | noise_mask(w, 1) | noise_mask(w, 2) | noise_mask(w, 3);
+        out = (out & !m) | (rng_u32(key, 16 + w) & m);
     }
     out
 }
 
-/// The render kernel for one env (`render.wgsl::render_main`, one workgroup): the column
-/// phase fills the step frame (max over the two views) and the spawn frame, the word phase
-/// shifts the stack, writes the final observation of a finished episode, and the new frame.
+/// The render kernel for one env (`render.wgsl::render_main`, its 21 threads one after the
+/// other): the column phase fills the step frame (max over the two views) and the spawn
+/// frame as packed pixel pairs, the word phase shifts the stack, writes the final
+/// observation of a finished episode, and the new frame.
 pub fn render_env(wd: World, v: &MazeView, obs: &mut [u8], final_obs: &mut [u8]) {
-    let mut frame_px = [0u32; FRAME * FRAME];
-    let mut spawn_px = [0u32; FRAME * FRAME];
+    let tb = tables(wd);
+    let mut frame_pairs = [0u32; PAIRS_PER_FRAME];
+    let mut spawn_pairs_ = [0u32; PAIRS_PER_FRAME];
     let mut col = [0u32; FRAME];
-    let mut col_a = [0u32; FRAME];
-    let cam_b = camera(wd, v.bx, v.by, v.bh);
-    let cam_a = camera(wd, v.ax, v.ay, v.ah);
     let cam_s = camera(wd, v.sx, v.sy, v.sh);
-    for ox in 0..FRAME as u32 {
-        if v.nviews > 0 {
-            render_ox(wd, &cam_b, ox, &mut col);
-            // View A equals view B when the last tic moved nothing: its frame is the same.
-            if v.nviews > 1 && (v.ax != v.bx || v.ay != v.by || v.ah != v.bh) {
-                render_ox(wd, &cam_a, ox, &mut col_a);
-                for oy in 0..FRAME {
-                    col[oy] = col[oy].max(col_a[oy]);
-                }
-            }
+    for t in 0..PAIRS {
+        if step_pairs(wd, &tb, v, t, &mut col) {
             for oy in 0..FRAME {
-                frame_px[oy * FRAME + ox as usize] = col[oy];
+                frame_pairs[oy * PAIRS + t] = col[oy];
             }
         }
         if v.spawn != 0 {
-            render_ox(wd, &cam_s, ox, &mut col);
+            spawn_pairs(wd, &tb, &cam_s, t, &mut col);
             for oy in 0..FRAME {
-                spawn_px[oy * FRAME + ox as usize] = col[oy];
+                spawn_pairs_[oy * PAIRS + t] = col[oy];
             }
         }
     }
     const FB: usize = FRAME * FRAME;
-    if v.nviews > 0 && v.spawn != 0 {
-        final_obs[..3 * FB].copy_from_slice(&obs[FB..]);
-    }
+    // The new frame of an env that stepped on (the WGSL path shifts the stack in the kernel
+    // or with two buffer copies, the same move).
     if v.nviews > 0 && v.spawn == 0 {
         obs.copy_within(FB.., 0);
+        for w in 0..FB / 4 {
+            let nf = frame_word(
+                wd,
+                frame_pairs[2 * w],
+                frame_pairs[2 * w + 1],
+                w as u32,
+                v.key_frame,
+            );
+            obs[3 * FB + 4 * w..3 * FB + 4 * w + 4].copy_from_slice(&nf.to_le_bytes());
+        }
     }
+    // An env that restarted: the finished episode's last stack goes to final_obs, the new
+    // episode's stack is zeros and its spawn frame.
     if v.spawn != 0 {
-        obs[..3 * FB].fill(0);
-    }
-    for w in 0..(FB / 4) as u32 {
-        let o = 4 * w as usize;
         if v.nviews > 0 {
-            let nf = frame_word(wd, &frame_px, w, v.key_frame).to_le_bytes();
-            if v.spawn != 0 {
-                final_obs[3 * FB + o..3 * FB + o + 4].copy_from_slice(&nf);
-            } else {
-                obs[3 * FB + o..3 * FB + o + 4].copy_from_slice(&nf);
+            final_obs[..3 * FB].copy_from_slice(&obs[FB..]);
+            for w in 0..FB / 4 {
+                let nf = frame_word(
+                    wd,
+                    frame_pairs[2 * w],
+                    frame_pairs[2 * w + 1],
+                    w as u32,
+                    v.key_frame,
+                );
+                final_obs[3 * FB + 4 * w..3 * FB + 4 * w + 4].copy_from_slice(&nf.to_le_bytes());
             }
         }
-        if v.spawn != 0 {
-            let sf = frame_word(wd, &spawn_px, w, v.key_spawn).to_le_bytes();
-            obs[3 * FB + o..3 * FB + o + 4].copy_from_slice(&sf);
+        obs[..3 * FB].fill(0);
+        for w in 0..FB / 4 {
+            let sf = frame_word(
+                wd,
+                spawn_pairs_[2 * w],
+                spawn_pairs_[2 * w + 1],
+                w as u32,
+                v.key_spawn,
+            );
+            obs[3 * FB + 4 * w..3 * FB + 4 * w + 4].copy_from_slice(&sf.to_le_bytes());
         }
     }
 }
@@ -867,6 +1075,7 @@ pub fn full_frame(wd: World, x: i32, y: i32, h: u32) -> Vec<u8> {
     let px = (x - wd.p.origin_x) >> 11;
     let py = (wd.p.origin_y - y) >> 11;
     let sp = project_sprite(wd, x, y, sn, cs);
+    let tb = tables(wd);
     let mut out = vec![0u8; (SRC_W * SRC_H) as usize];
     for c in 0..SRC_W {
         let camx = ((((2 * c + 1) as f64 - SRC_W as f64) / (2.0 * FOCAL_X as f64)) * 16384.0)
@@ -874,9 +1083,9 @@ pub fn full_frame(wd: World, x: i32, y: i32, h: u32) -> Vec<u8> {
         let cc = ((2 * c + 1) * 128) as i32;
         let rdx = cs + ((sn * camx) >> 14);
         let rdy = -sn + ((cs * camx) >> 14);
-        let col = cast_column(wd, px, py, rdx, rdy, sp, cc);
+        let col = cast_column(wd, &tb, px, py, rdx, rdy, sp, cc);
         for r in 0..SRC_H {
-            out[(r * SRC_W + c) as usize] = sample(wd, &col, &sp, r) as u8;
+            out[(r * SRC_W + c) as usize] = sample(&tb, &col, &sp, r) as u8;
         }
     }
     out

@@ -56,8 +56,8 @@ pub const OFF_THRUST: usize = OFF_SIN + FINE + FINE / 4;
 /// offsets in 2.14 of its two source columns, 11-bit bilinear weights, and the source columns'
 /// centres in 1/256 pixel).
 pub const OFF_COLS: usize = OFF_THRUST + 2 * FINE;
-/// 4 words per output row: `r0, wy0, wy1, vfc` (first source row, weights, and the filtered
-/// floor/ceiling value when neither tap is wall or sprite).
+/// 4 words per output row: `r0, wy0, wy1, fc` (first source row of its two taps, their
+/// weights, and the floor/ceiling greys of rows `r0` and `r0 + 1` as `fc0 | fc1 << 16`).
 pub const OFF_ROWS: usize = OFF_COLS + 8 * FRAME;
 /// Floor/ceiling grey per source row (distance shaded).
 pub const OFF_FC: usize = OFF_ROWS + 4 * FRAME;
@@ -72,6 +72,13 @@ pub const GE_N: usize = SRC_H as usize + 2;
 pub const OFF_SPRITE: usize = OFF_GE + GE_N;
 /// End of the fixed tables; the map's cells start here.
 pub const FIXED_WORDS: usize = OFF_SPRITE + SPR_W * SPR_H / 4;
+/// The render's small tables, `OFF_COLS..FIXED_WORDS` (columns, rows, floor/ceiling, light,
+/// `GE`, sprite), padded to whole `vec4`s: the WGSL path reads them from a uniform buffer.
+pub const VIEW_VEC4S: usize = (FIXED_WORDS - OFF_COLS).div_ceil(4);
+/// Texture slots per texture bank (one 64 KiB buffer of [`TEX_WORDS`]-word textures).
+pub const BANK_SLOTS: usize = 8;
+/// Words per texture bank.
+pub const BANK_WORDS: usize = BANK_SLOTS * TEX_WORDS;
 /// Words per texture (64×128 texels, column-major, 4 per word).
 pub const TEX_WORDS: usize = TEX_W * TEX_H / 4;
 /// Words per task spot: `x, y, heading, 0`.
@@ -107,6 +114,9 @@ pub fn wgsl_consts() -> String {
     s += &c("OFF_LIGHT", OFF_LIGHT);
     s += &c("OFF_GE", OFF_GE);
     s += &c("OFF_SPRITE", OFF_SPRITE);
+    s += &c("VIEW_VEC4S", VIEW_VEC4S);
+    s += &c("BANK_SLOTS", BANK_SLOTS);
+    s += &c("BANK_VEC4S", BANK_WORDS / 4);
     s += &c("TEX_WORDS", TEX_WORDS);
     s += &c("SPOT_WORDS", SPOT_WORDS);
     s += &c("LIGHT_N", LIGHT_N);
@@ -410,8 +420,8 @@ pub fn build_world(map: &MazeMap, spot_idx: &[usize]) -> (Vec<u32>, WorldLayout)
     }
     debug_assert_eq!(w.len(), OFF_ROWS);
     for (sy, w0, w1) in taps(SRC_H, FRAME as u32) {
-        let vfc = w0 * floor_ceiling(sy) + w1 * floor_ceiling(sy + 1);
-        w.extend_from_slice(&[sy, w0, w1, vfc]);
+        let fc = floor_ceiling(sy) | floor_ceiling(sy + 1) << 16;
+        w.extend_from_slice(&[sy, w0, w1, fc]);
     }
     debug_assert_eq!(w.len(), OFF_FC);
     for r in 0..SRC_H {
