@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use gpucur::env::maze::map::{MazeMap, WALL};
 use gpucur::env::maze::path::shortest_path_to_goal;
-use gpucur::env::maze::{MazeEnv, MazeInfo, cpu};
+use gpucur::env::maze::{MazeEnv, MazeInfo, MazeView, cpu};
 use gpucur::env::{EnvConfig, FRAME, OBS_BYTES, VecEnv};
 use gpucur::gpu::Backend;
 
@@ -900,4 +900,79 @@ fn the_goal_sprite_is_visible_across_its_room() {
         bright >= 4 && none == 0,
         "bright {bright} facing the goal, {none} facing away"
     );
+}
+
+#[test]
+fn every_cpu_render_variant_gives_the_same_bytes() {
+    // The twin's row loops are compiled for the baseline target and for wider vector
+    // instructions (picked at run time); each variant must draw the same frames. Views from
+    // a dense run with noise, and the goal room (sprite) with two poses and a spawn.
+    let mut env = MazeEnv::new(
+        &EnvConfig {
+            task: "dense".into(),
+            noise: true,
+            ..EnvConfig::default()
+        },
+        &Backend::Cpu,
+        32,
+    )
+    .unwrap();
+    env.reset(5).unwrap();
+    let mut poses: Vec<(i32, i32, u32)> = Vec::new();
+    let deg = gpucur::env::maze::map::degrees_to_bam;
+    for d in [265.0, 270.0, 275.0] {
+        poses.push((1024 << 16, -160 << 16, deg(d)));
+    }
+    for k in 0..12u32 {
+        let acts: Vec<u32> = (0..32u32).map(|e| (e * 7 + k * 3) % 4).collect();
+        env.step(&acts).unwrap();
+        poses.extend(env.states().unwrap().iter().map(|s| (s.x, s.y, s.heading)));
+    }
+    let p = *env.params();
+    let wd = cpu::World {
+        w: env.world(),
+        b: bytemuck::cast_slice(env.world()),
+        p: &p,
+    };
+    let tex = cpu::texels(wd);
+    let draw = |isa: cpu::Isa, v: &MazeView| {
+        let mut obs: Vec<u8> = (0..OBS_BYTES).map(|i| (i * 31 % 251) as u8).collect();
+        let mut fin = vec![0u8; OBS_BYTES];
+        cpu::render_env(isa, wd, &tex, v, &mut obs, &mut fin);
+        (obs, fin)
+    };
+    let variants: Vec<cpu::Isa> = [cpu::Isa::Avx2, cpu::Isa::Avx512]
+        .into_iter()
+        .filter(|i| i.available())
+        .collect();
+    let mut drawn = 0;
+    for (i, w) in poses.windows(2).enumerate() {
+        let (a, b) = (w[0], w[1]);
+        let v = MazeView {
+            ax: a.0,
+            ay: a.1,
+            ah: a.2,
+            bx: b.0,
+            by: b.1,
+            bh: b.2,
+            nviews: 1 + (i % 3 != 0) as u32,
+            spawn: (i % 5 == 0) as u32,
+            sx: a.0,
+            sy: a.1,
+            sh: a.2,
+            key_frame: i as u32 * 977,
+            key_spawn: i as u32 * 131,
+            ..MazeView::default()
+        };
+        let base = draw(cpu::Isa::Base, &v);
+        for &isa in &variants {
+            assert!(
+                draw(isa, &v) == base,
+                "{isa:?} differs from the baseline at view {i}"
+            );
+        }
+        drawn += 1;
+    }
+    assert!(drawn > 300, "{drawn} views");
+    eprintln!("variants checked against the baseline: {variants:?}");
 }

@@ -344,8 +344,9 @@ pub const PAIRS: usize = FRAME / 2;
 /// so frame word `w` is pairs `2w` and `2w + 1`.
 pub const PAIRS_PER_FRAME: usize = FRAME * PAIRS;
 
-/// The render's tables as fixed-size arrays (the WGSL `tables` uniform; the same words of the
-/// world buffer).
+/// The render's tables as fixed-size arrays (the WGSL `tables` uniform and texture banks:
+/// the same words of the world buffer), so that the row loops index them without bounds
+/// checks and vectorise.
 #[derive(Clone, Copy)]
 struct Tables<'a> {
     cols: &'a [[u32; 8]; FRAME],
@@ -354,9 +355,21 @@ struct Tables<'a> {
     light: &'a [u32; LIGHT_N],
     ge: &'a [u32; GE_N],
     sprite: &'a [u8; SPR_W * SPR_H],
+    /// The textures, one `u32` a texel ([`texels`]).
+    tex: &'a [u32],
 }
 
-fn tables(wd: World<'_>) -> Tables<'_> {
+/// The world's textures with one `u32` a texel (texel `v` of column `u` of slot `s` at
+/// `(s * TEX_W + u) * TEX_H + v`): the bytes the WGSL path reads from its texture banks,
+/// widened so that the twin's texel reads vectorise as 32-bit gathers.
+pub fn texels(wd: World) -> Vec<u32> {
+    wd.b[wd.p.off_tex as usize * 4..]
+        .iter()
+        .map(|&b| b as u32)
+        .collect()
+}
+
+fn tables<'a>(wd: World<'a>, tex: &'a [u32]) -> Tables<'a> {
     fn at<const N: usize, T: bytemuck::Pod>(wd: World<'_>, off: usize) -> &[T; N] {
         let words = N * std::mem::size_of::<T>() / 4;
         let s: &[T] = bytemuck::cast_slice(&wd.w[off..off + words]);
@@ -369,6 +382,7 @@ fn tables(wd: World<'_>) -> Tables<'_> {
         light: at(wd, OFF_LIGHT),
         ge: at(wd, OFF_GE),
         sprite: at(wd, OFF_SPRITE),
+        tex,
     }
 }
 
@@ -383,7 +397,7 @@ struct Column<'a> {
     v0: i32,
     /// The hit texture column: texels `u * TEX_H ..` of texture slot `slot` (WGSL keeps
     /// `slot` and `texcol = u * TEX_H` and reads the same bytes from its texture banks).
-    tc: &'a [u8; TEX_H],
+    tc: &'a [u32; TEX_H],
     light: u32,
     spr: bool,
     su: u32,
@@ -402,9 +416,9 @@ struct Sprite {
 
 /// Texture column `texcol` (`u * TEX_H`) of texture slot `slot`.
 #[inline(always)]
-fn texture_column(wd: World<'_>, slot: u32, texcol: u32) -> &[u8; TEX_H] {
-    let b = (wd.p.off_tex as usize + slot as usize * TEX_WORDS) * 4 + texcol as usize;
-    wd.b[b..b + TEX_H].try_into().expect("texture column")
+fn texture_column<'a>(tb: &Tables<'a>, slot: u32, texcol: u32) -> &'a [u32; TEX_H] {
+    let b = slot as usize * TEX_W * TEX_H + texcol as usize;
+    tb.tex[b..b + TEX_H].try_into().expect("texture column")
 }
 
 #[inline(always)]
@@ -416,8 +430,8 @@ fn sprite_texel(tb: &Tables, idx: u32) -> u32 {
 /// (integer DDA: crossing times scaled by |rdx|·|rdy|), and build its column.
 #[inline(always)]
 fn cast_column<'a>(
-    wd: World<'a>,
-    tb: &Tables,
+    wd: World,
+    tb: &Tables<'a>,
     px: i32,
     py: i32,
     rdx: i32,
@@ -525,7 +539,7 @@ fn cast_column<'a>(
         bot: CENTER_Y * 256 + VIEW_Z * scale,
         iscale: ((perp * 64) / 3) as i32,
         v0: ((CEILING - VIEW_Z) << 16) + ((-119 * ((perp * 64) / 3) as i32) >> 1),
-        tc: texture_column(wd, slot, u * TEX_H as u32),
+        tc: texture_column(tb, slot, u * TEX_H as u32),
         light,
         spr,
         su,
@@ -537,7 +551,7 @@ fn cast_column<'a>(
 fn wall_texel(col: &Column, r: u32) -> u32 {
     let v16 = col.v0.wrapping_add((r as i32).wrapping_mul(col.iscale));
     let v = (v16 >> 16).clamp(0, TEX_H as i32 - 1) as u32;
-    (col.tc[v as usize] as u32 * col.light) >> 8
+    (col.tc[v as usize] * col.light) >> 8
 }
 
 /// Grey of source row `r` in column `col` without the sprite: the wall texel inside the wall
@@ -659,7 +673,7 @@ struct Rays<'a> {
 
 /// The ray of source column `k` (0, 1) of output column `ox`.
 #[inline(always)]
-fn ray<'a>(wd: World<'a>, tb: &Tables, cam: &Camera, ox: u32, k: u32) -> Column<'a> {
+fn ray<'a>(wd: World, tb: &Tables<'a>, cam: &Camera, ox: u32, k: u32) -> Column<'a> {
     let cb = &tb.cols[ox as usize];
     let camx = cb[k as usize] as i32;
     let cc = cb[4 + k as usize] as i32;
@@ -669,7 +683,7 @@ fn ray<'a>(wd: World<'a>, tb: &Tables, cam: &Camera, ox: u32, k: u32) -> Column<
 }
 
 #[inline(always)]
-fn cast_rays<'a>(wd: World<'a>, tb: &Tables, cam: &Camera, ox: u32) -> Rays<'a> {
+fn cast_rays<'a>(wd: World, tb: &Tables<'a>, cam: &Camera, ox: u32) -> Rays<'a> {
     Rays {
         a0: ray(wd, tb, cam, ox, 0),
         a1: ray(wd, tb, cam, ox, 1),
@@ -730,9 +744,16 @@ fn pixel_spr(
 /// The thread's packed pixel pair of output row `oy`: view `rb`, or the max of views `rb`
 /// and `ra` when `two` (the last two tics saw different poses).
 #[inline(always)]
-fn row_pair(tb: &Tables, rb: &Rays, ra: &Rays, two: bool, ox: usize, oy: usize) -> u32 {
+fn row_pair(
+    tb: &Tables,
+    rb: &Rays,
+    ra: &Rays,
+    two: bool,
+    wxa: &[u32; 8],
+    wxb: &[u32; 8],
+    oy: usize,
+) -> u32 {
     let row = &tb.rows[oy];
-    let (wxa, wxb) = (&tb.cols[ox], &tb.cols[ox + 1]);
     let mut p0 = pixel(&rb.a0, &rb.a1, wxa, row);
     let mut p1 = pixel(&rb.b0, &rb.b1, wxb, row);
     if two {
@@ -752,11 +773,11 @@ fn row_pair_spr(
     two: bool,
     sb: &Sprite,
     sa: &Sprite,
-    ox: usize,
+    wxa: &[u32; 8],
+    wxb: &[u32; 8],
     oy: usize,
 ) -> u32 {
     let row = &tb.rows[oy];
-    let (wxa, wxb) = (&tb.cols[ox], &tb.cols[ox + 1]);
     let mut p0 = pixel_spr(tb, &rb.a0, &rb.a1, sb, wxa, row);
     let mut p1 = pixel_spr(tb, &rb.b0, &rb.b1, sb, wxb, row);
     if two {
@@ -766,6 +787,49 @@ fn row_pair_spr(
     p0 | (p1 << 8)
 }
 
+/// Vector instructions the row loops are compiled for (picked at run time; every variant is
+/// the same code and gives the same bytes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Isa {
+    /// The baseline target.
+    Base,
+    /// x86-64 AVX2 (emulated gathers).
+    Avx2,
+    /// x86-64 AVX-512 (16 lanes, gathers).
+    Avx512,
+}
+
+impl Isa {
+    /// The widest variant this CPU runs.
+    pub fn detect() -> Isa {
+        [Isa::Avx512, Isa::Avx2]
+            .into_iter()
+            .find(|i| i.available())
+            .unwrap_or(Isa::Base)
+    }
+
+    /// Whether this CPU has the instructions of the variant.
+    pub fn available(self) -> bool {
+        match self {
+            Isa::Base => true,
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => {
+                std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+            }
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => {
+                std::is_x86_feature_detected!("avx512f")
+                    && std::is_x86_feature_detected!("avx512bw")
+                    && std::is_x86_feature_detected!("avx512vl")
+                    && std::is_x86_feature_detected!("avx512dq")
+                    && Isa::Avx2.available()
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+}
+
 /// The column phase of one thread for one frame: its pixel pairs of rows `0..42` into
 /// `out`, the rows `[s0, s1)` with the sprite. (The WGSL loops store each pair straight into
 /// workgroup memory; the twin keeps the thread's 42 pairs together so that the row loops
@@ -773,6 +837,7 @@ fn row_pair_spr(
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn frame_rows(
+    isa: Isa,
     tb: &Tables,
     rb: &Rays,
     ra: &Rays,
@@ -784,21 +849,134 @@ fn frame_rows(
     ox: usize,
     out: &mut [u32; FRAME],
 ) {
-    let (s0, s1) = ((s0 as usize).min(FRAME), (s1 as usize).min(FRAME));
-    for (oy, o) in out.iter_mut().enumerate().take(s0) {
-        *o = row_pair(tb, rb, ra, two, ox, oy);
-    }
-    for (oy, o) in out.iter_mut().enumerate().take(s1).skip(s0) {
-        *o = row_pair_spr(tb, rb, ra, two, sb, sa, ox, oy);
-    }
-    for (oy, o) in out.iter_mut().enumerate().skip(s1.max(s0)) {
-        *o = row_pair(tb, rb, ra, two, ox, oy);
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the CPU has the features the variant is compiled for (checked just now).
+        Isa::Avx512 if isa.available() => unsafe {
+            frame_rows_avx512(tb, rb, ra, two, sb, sa, s0, s1, ox, out)
+        },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        Isa::Avx2 if isa.available() => unsafe {
+            frame_rows_avx2(tb, rb, ra, two, sb, sa, s0, s1, ox, out)
+        },
+        _ => frame_rows_base(tb, rb, ra, two, sb, sa, s0, s1, ox, out),
     }
 }
 
+// The variants are separate functions (not inlined into the caller): the row loops only
+// vectorise where `out` is a function argument the compiler knows nothing else points to.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn frame_rows_base(
+    tb: &Tables,
+    rb: &Rays,
+    ra: &Rays,
+    two: bool,
+    sb: &Sprite,
+    sa: &Sprite,
+    s0: u32,
+    s1: u32,
+    ox: usize,
+    out: &mut [u32; FRAME],
+) {
+    frame_rows_body(tb, rb, ra, two, sb, sa, s0, s1, ox, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[inline(never)]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn frame_rows_avx512(
+    tb: &Tables,
+    rb: &Rays,
+    ra: &Rays,
+    two: bool,
+    sb: &Sprite,
+    sa: &Sprite,
+    s0: u32,
+    s1: u32,
+    ox: usize,
+    out: &mut [u32; FRAME],
+) {
+    frame_rows_body(tb, rb, ra, two, sb, sa, s0, s1, ox, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[inline(never)]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn frame_rows_avx2(
+    tb: &Tables,
+    rb: &Rays,
+    ra: &Rays,
+    two: bool,
+    sb: &Sprite,
+    sa: &Sprite,
+    s0: u32,
+    s1: u32,
+    ox: usize,
+    out: &mut [u32; FRAME],
+) {
+    frame_rows_body(tb, rb, ra, two, sb, sa, s0, s1, ox, out);
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn frame_rows_body(
+    tb: &Tables,
+    rb: &Rays,
+    ra: &Rays,
+    two: bool,
+    sb: &Sprite,
+    sa: &Sprite,
+    s0: u32,
+    s1: u32,
+    ox: usize,
+    out: &mut [u32; FRAME],
+) {
+    let (wxa, wxb) = (&tb.cols[ox], &tb.cols[ox + 1]);
+    let s0 = (s0 as usize).min(FRAME);
+    let s1 = (s1 as usize).clamp(s0, FRAME);
+    // Rows [lo, hi) without the sprite, in blocks of ROW_BLOCK (one vector of rows); a range
+    // that is not a whole number of blocks ends with a block that overlaps the one before
+    // (those rows are computed twice, to the same values).
+    for (lo, hi) in [(0, s0), (s1, FRAME)] {
+        if hi - lo < ROW_BLOCK {
+            for oy in lo..hi {
+                out[oy] = row_pair(tb, rb, ra, two, wxa, wxb, oy);
+            }
+            continue;
+        }
+        let mut b = lo;
+        while b < hi {
+            let b0 = b.min(hi - ROW_BLOCK);
+            assert!(b0 + ROW_BLOCK <= FRAME);
+            for oy in b0..b0 + ROW_BLOCK {
+                out[oy] = row_pair(tb, rb, ra, two, wxa, wxb, oy);
+            }
+            b += ROW_BLOCK;
+        }
+    }
+    for oy in s0..s1 {
+        out[oy] = row_pair_spr(tb, rb, ra, two, sb, sa, wxa, wxb, oy);
+    }
+}
+
+/// Rows the twin's row loops compute together (one 512-bit vector of 32-bit lanes).
+const ROW_BLOCK: usize = 16;
+
 /// Output columns `2t` and `2t + 1` (thread `t`'s pairs, 42 rows) of the step frame of view
 /// `v` (max of views A and B) into `out`, or nothing when the view has no step frame.
-fn step_pairs(wd: World, tb: &Tables, v: &MazeView, t: usize, out: &mut [u32; FRAME]) -> bool {
+#[inline(always)]
+fn step_pairs(
+    isa: Isa,
+    wd: World,
+    tb: &Tables,
+    v: &MazeView,
+    t: usize,
+    out: &mut [u32; FRAME],
+) -> bool {
     if v.nviews == 0 {
         return false;
     }
@@ -817,25 +995,31 @@ fn step_pairs(wd: World, tb: &Tables, v: &MazeView, t: usize, out: &mut [u32; FR
     let sa = sprite_rows(tb, &cam_a.sp);
     let s0 = sb.0.min(sa.0);
     let s1 = sb.1.max(sa.1).max(s0);
-    frame_rows(tb, &rb, &ra, two, &cam_b.sp, &cam_a.sp, s0, s1, ox, out);
+    frame_rows(
+        isa, tb, &rb, &ra, two, &cam_b.sp, &cam_a.sp, s0, s1, ox, out,
+    );
     true
 }
 
 /// Output columns `2t` and `2t + 1` of the spawn frame of camera `cam` into `out`.
-fn spawn_pairs(wd: World, tb: &Tables, cam: &Camera, t: usize, out: &mut [u32; FRAME]) {
+#[inline(always)]
+fn spawn_pairs(isa: Isa, wd: World, tb: &Tables, cam: &Camera, t: usize, out: &mut [u32; FRAME]) {
     let ox = 2 * t;
     let rs = cast_rays(wd, tb, cam, ox as u32);
     let ss = sprite_rows(tb, &cam.sp);
     let s1 = ss.1.max(ss.0);
-    frame_rows(tb, &rs, &rs, false, &cam.sp, &cam.sp, ss.0, s1, ox, out);
+    frame_rows(
+        isa, tb, &rs, &rs, false, &cam.sp, &cam.sp, ss.0, s1, ox, out,
+    );
 }
 
 /// Output column `ox` (42 pixels) of the 42×42 frame seen by `cam` (the one-view frame
 /// [`render_env`] draws; for tests and tools).
 pub fn render_ox(wd: World, cam: &Camera, ox: u32, out: &mut [u32; FRAME]) {
-    let tb = tables(wd);
+    let tex = texels(wd);
+    let tb = tables(wd, &tex);
     let mut pairs = [0u32; FRAME];
-    spawn_pairs(wd, &tb, cam, ox as usize / 2, &mut pairs);
+    spawn_pairs(Isa::detect(), wd, &tb, cam, ox as usize / 2, &mut pairs);
     for oy in 0..FRAME {
         out[oy] = (pairs[oy] >> (8 * (ox % 2))) & 255;
     }
@@ -870,21 +1054,29 @@ fn frame_word(wd: World, lo: u32, hi: u32, w: u32, key: u32) -> u32 {
 /// The render kernel for one env (`render.wgsl::render_main`, its 21 threads one after the
 /// other): the column phase fills the step frame (max over the two views) and the spawn
 /// frame as packed pixel pairs, the word phase shifts the stack, writes the final
-/// observation of a finished episode, and the new frame.
-pub fn render_env(wd: World, v: &MazeView, obs: &mut [u8], final_obs: &mut [u8]) {
-    let tb = tables(wd);
+/// observation of a finished episode, and the new frame. `tex` is [`texels`] of `wd`; `isa`
+/// picks the compiled row loops (one the CPU lacks falls back to the baseline).
+pub fn render_env(
+    isa: Isa,
+    wd: World,
+    tex: &[u32],
+    v: &MazeView,
+    obs: &mut [u8],
+    final_obs: &mut [u8],
+) {
+    let tb = tables(wd, tex);
     let mut frame_pairs = [0u32; PAIRS_PER_FRAME];
     let mut spawn_pairs_ = [0u32; PAIRS_PER_FRAME];
     let mut col = [0u32; FRAME];
     let cam_s = camera(wd, v.sx, v.sy, v.sh);
     for t in 0..PAIRS {
-        if step_pairs(wd, &tb, v, t, &mut col) {
+        if step_pairs(isa, wd, &tb, v, t, &mut col) {
             for oy in 0..FRAME {
                 frame_pairs[oy * PAIRS + t] = col[oy];
             }
         }
         if v.spawn != 0 {
-            spawn_pairs(wd, &tb, &cam_s, t, &mut col);
+            spawn_pairs(isa, wd, &tb, &cam_s, t, &mut col);
             for oy in 0..FRAME {
                 spawn_pairs_[oy * PAIRS + t] = col[oy];
             }
@@ -954,6 +1146,9 @@ pub struct CpuMaze {
     pub truncated: Vec<u32>,
     /// Finished-episode summaries since the last take (the device's ring).
     pub ring: Vec<EpisodeSummary>,
+    /// The world's textures, one `u32` a texel ([`texels`]), taken at `reset`.
+    tex: Vec<u32>,
+    isa: Isa,
     threads: usize,
 }
 
@@ -973,12 +1168,15 @@ impl CpuMaze {
             terminated: vec![0; n],
             truncated: vec![0; n],
             ring: Vec::new(),
+            tex: Vec::new(),
+            isa: Isa::detect(),
             threads: hw.clamp(1, (n / MIN_ENVS_PER_THREAD).max(1)),
         }
     }
 
     /// Reset every env (the reset kernel, then the render kernel).
     pub fn reset(&mut self, wd: World) {
+        self.tex = texels(wd);
         self.ring.clear();
         self.rewards.fill(0.0);
         self.terminated.fill(0);
@@ -987,6 +1185,8 @@ impl CpuMaze {
         let n = self.state.len();
         let chunk = n.div_ceil(self.threads);
         let nchunks = n.div_ceil(chunk);
+        let tex = &self.tex[..];
+        let isa = self.isa;
         std::thread::scope(|scope| {
             let parts = self
                 .state
@@ -1001,7 +1201,9 @@ impl CpuMaze {
                         let e = (ci * chunk + i) as u32;
                         reset_env(wd, e, &mut st[i], &mut vw[i]);
                         render_env(
+                            isa,
                             wd,
+                            tex,
                             &vw[i],
                             &mut ob[i * OBS_BYTES..(i + 1) * OBS_BYTES],
                             &mut fo[i * OBS_BYTES..(i + 1) * OBS_BYTES],
@@ -1017,9 +1219,12 @@ impl CpuMaze {
         });
     }
 
-    /// One agent step of every env (the step kernel, then the render kernel, per env).
+    /// One agent step of every env (the step kernel, then the render kernel, per env), of
+    /// the world `reset` saw.
     pub fn step(&mut self, wd: World, actions: &[u32]) {
         let n = self.state.len();
+        let tex = &self.tex[..];
+        let isa = self.isa;
         let chunk = n.div_ceil(self.threads);
         let nchunks = n.div_ceil(chunk);
         let mut rings: Vec<Vec<EpisodeSummary>> = vec![Vec::new(); nchunks];
@@ -1045,7 +1250,9 @@ impl CpuMaze {
                         te[i] = out.terminated;
                         tr[i] = out.truncated;
                         render_env(
+                            isa,
                             wd,
+                            tex,
                             &vw[i],
                             &mut ob[i * OBS_BYTES..(i + 1) * OBS_BYTES],
                             &mut fo[i * OBS_BYTES..(i + 1) * OBS_BYTES],
@@ -1075,7 +1282,8 @@ pub fn full_frame(wd: World, x: i32, y: i32, h: u32) -> Vec<u8> {
     let px = (x - wd.p.origin_x) >> 11;
     let py = (wd.p.origin_y - y) >> 11;
     let sp = project_sprite(wd, x, y, sn, cs);
-    let tb = tables(wd);
+    let tex = texels(wd);
+    let tb = tables(wd, &tex);
     let mut out = vec![0u8; (SRC_W * SRC_H) as usize];
     for c in 0..SRC_W {
         let camx = ((((2 * c + 1) as f64 - SRC_W as f64) / (2.0 * FOCAL_X as f64)) * 16384.0)
