@@ -941,7 +941,7 @@ fn every_cpu_render_variant_gives_the_same_bytes() {
         cpu::render_env(isa, wd, &tex, v, &mut obs, &mut fin);
         (obs, fin)
     };
-    let variants: Vec<cpu::Isa> = [cpu::Isa::Avx2, cpu::Isa::Avx512]
+    let variants: Vec<cpu::Isa> = [cpu::Isa::Avx512]
         .into_iter()
         .filter(|i| i.available())
         .collect();

@@ -789,23 +789,25 @@ fn row_pair_spr(
 
 /// Vector instructions the row loops are compiled for (picked at run time; every variant is
 /// the same code and gives the same bytes).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Isa {
-    /// The baseline target.
+    /// The baseline target (scalar row loops: without gather instructions the compiler's
+    /// vector code is slower).
     Base,
-    /// x86-64 AVX2 (emulated gathers).
-    Avx2,
-    /// x86-64 AVX-512 (16 lanes, gathers).
+    /// x86-64 AVX-512: 16 rows a vector, texels read with gather instructions.
     Avx512,
 }
 
 impl Isa {
-    /// The widest variant this CPU runs.
+    /// The widest variant this CPU runs; `GPUCUR_MAZE_ISA=base` forces the baseline (for
+    /// benchmarks).
     pub fn detect() -> Isa {
-        [Isa::Avx512, Isa::Avx2]
-            .into_iter()
-            .find(|i| i.available())
-            .unwrap_or(Isa::Base)
+        let base_only = std::env::var("GPUCUR_MAZE_ISA").is_ok_and(|v| v == "base");
+        if !base_only && Isa::Avx512.available() {
+            Isa::Avx512
+        } else {
+            Isa::Base
+        }
     }
 
     /// Whether this CPU has the instructions of the variant.
@@ -813,16 +815,13 @@ impl Isa {
         match self {
             Isa::Base => true,
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => {
-                std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
-            }
-            #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => {
                 std::is_x86_feature_detected!("avx512f")
                     && std::is_x86_feature_detected!("avx512bw")
                     && std::is_x86_feature_detected!("avx512vl")
                     && std::is_x86_feature_detected!("avx512dq")
-                    && Isa::Avx2.available()
+                    && std::is_x86_feature_detected!("avx2")
+                    && std::is_x86_feature_detected!("fma")
             }
             #[cfg(not(target_arch = "x86_64"))]
             _ => false,
@@ -855,11 +854,6 @@ fn frame_rows(
         Isa::Avx512 if isa.available() => unsafe {
             frame_rows_avx512(tb, rb, ra, two, sb, sa, s0, s1, ox, out)
         },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: as above.
-        Isa::Avx2 if isa.available() => unsafe {
-            frame_rows_avx2(tb, rb, ra, two, sb, sa, s0, s1, ox, out)
-        },
         _ => frame_rows_base(tb, rb, ra, two, sb, sa, s0, s1, ox, out),
     }
 }
@@ -880,12 +874,12 @@ fn frame_rows_base(
     ox: usize,
     out: &mut [u32; FRAME],
 ) {
-    frame_rows_body(tb, rb, ra, two, sb, sa, s0, s1, ox, out);
+    frame_rows_body::<1>(tb, rb, ra, two, sb, sa, s0, s1, ox, out);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[inline(never)]
-#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq,avx2,fma")]
 #[allow(clippy::too_many_arguments)]
 unsafe fn frame_rows_avx512(
     tb: &Tables,
@@ -899,31 +893,14 @@ unsafe fn frame_rows_avx512(
     ox: usize,
     out: &mut [u32; FRAME],
 ) {
-    frame_rows_body(tb, rb, ra, two, sb, sa, s0, s1, ox, out);
+    frame_rows_body::<16>(tb, rb, ra, two, sb, sa, s0, s1, ox, out);
 }
 
-#[cfg(target_arch = "x86_64")]
-#[inline(never)]
-#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn frame_rows_avx2(
-    tb: &Tables,
-    rb: &Rays,
-    ra: &Rays,
-    two: bool,
-    sb: &Sprite,
-    sa: &Sprite,
-    s0: u32,
-    s1: u32,
-    ox: usize,
-    out: &mut [u32; FRAME],
-) {
-    frame_rows_body(tb, rb, ra, two, sb, sa, s0, s1, ox, out);
-}
-
+/// The row loops of [`frame_rows`] with blocks of `BLOCK` rows (the vector width of the
+/// variant: 1 on the baseline target).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn frame_rows_body(
+fn frame_rows_body<const BLOCK: usize>(
     tb: &Tables,
     rb: &Rays,
     ra: &Rays,
@@ -938,11 +915,11 @@ fn frame_rows_body(
     let (wxa, wxb) = (&tb.cols[ox], &tb.cols[ox + 1]);
     let s0 = (s0 as usize).min(FRAME);
     let s1 = (s1 as usize).clamp(s0, FRAME);
-    // Rows [lo, hi) without the sprite, in blocks of ROW_BLOCK (one vector of rows); a range
-    // that is not a whole number of blocks ends with a block that overlaps the one before
-    // (those rows are computed twice, to the same values).
+    // Rows [lo, hi) without the sprite, in blocks of BLOCK (one vector of rows); a range that
+    // is not a whole number of blocks ends with a block that overlaps the one before (those
+    // rows are computed twice, to the same values).
     for (lo, hi) in [(0, s0), (s1, FRAME)] {
-        if hi - lo < ROW_BLOCK {
+        if hi - lo < BLOCK {
             for oy in lo..hi {
                 out[oy] = row_pair(tb, rb, ra, two, wxa, wxb, oy);
             }
@@ -950,21 +927,18 @@ fn frame_rows_body(
         }
         let mut b = lo;
         while b < hi {
-            let b0 = b.min(hi - ROW_BLOCK);
-            assert!(b0 + ROW_BLOCK <= FRAME);
-            for oy in b0..b0 + ROW_BLOCK {
+            let b0 = b.min(hi - BLOCK);
+            assert!(b0 + BLOCK <= FRAME);
+            for oy in b0..b0 + BLOCK {
                 out[oy] = row_pair(tb, rb, ra, two, wxa, wxb, oy);
             }
-            b += ROW_BLOCK;
+            b += BLOCK;
         }
     }
     for oy in s0..s1 {
         out[oy] = row_pair_spr(tb, rb, ra, two, sb, sa, wxa, wxb, oy);
     }
 }
-
-/// Rows the twin's row loops compute together (one 512-bit vector of 32-bit lanes).
-const ROW_BLOCK: usize = 16;
 
 /// Output columns `2t` and `2t + 1` (thread `t`'s pairs, 42 rows) of the step frame of view
 /// `v` (max of views A and B) into `out`, or nothing when the view has no step frame.
