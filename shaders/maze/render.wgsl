@@ -2,24 +2,24 @@
 // over). Column phase: thread t of an env draws output columns 2t and 2t + 1: it casts their
 // four rays (two bilinear source columns each) for each view, then walks the 42 output rows
 // and stores the two pixels of each row, packed, in workgroup memory (step frame = max of
-// views A and B; spawn frame of a new episode). Word phase: each thread assembles frame words
-// (4 pixels = two packed pairs), adds the noise distractor and writes the observation (the
-// stack shift is done by the host's buffer copies or here, see SHIFT), and keeps the final
-// observation of a finished episode. Twin: render_env and the functions of the same names in
-// src/env/maze/cpu.rs.
+// views A and B in the low 16 bits, spawn frame of a new episode in the high 16). Word phase:
+// each thread assembles frame words (4 pixels = two packed pairs), adds the noise distractor
+// and writes the observation (the stack shift is done by the host's buffer copies or here,
+// see SHIFT), and keeps the final observation of a finished episode. Twin: render_env and the
+// functions of the same names in src/env/maze/cpu.rs.
 //
-// Written for both kinds of device: llvmpipe (lavapipe, CI) runs 8 threads as SIMD lanes,
+// Written for both kinds of device. llvmpipe (lavapipe, CI) runs 8 threads as SIMD lanes,
 // executes both sides of every `if` under a mask, runs a loop as long as any lane needs it,
-// and turns every load from storage or workgroup memory with a per-lane address into a scalar
-// loop over the lanes, while a uniform-buffer load is one cheap gather. So: no local arrays,
-// tables in uniform memory, the texel banks in uniform memory on software adapters (storage
-// on GPUs, where divergent uniform reads serialise: TEXEL_SPACE, set by the host), the sprite
-// only in the rows it can cover, and the restart work in its own loop. On a GPU the `if`s
-// around the texel and sprite reads skip them where a whole warp agrees.
+// and turns every load from storage or workgroup memory with a per-lane address (and every
+// dynamically indexed local array) into a scalar loop over the lanes, while a uniform-buffer
+// load is one gather (all measured, docs/maze.md). So: no local arrays, the small tables in
+// uniform memory, the texture banks in uniform memory on software adapters (storage on GPUs,
+// where divergent uniform reads serialise; set by the host), the sprite only in the rows it
+// can cover, no division per texel, and the restart work in its own loop. On a GPU the `if`s
+// around the texel, the second view and the sprite skip that work where a warp agrees.
 //
-// Needs (prepended by the host, src/env/maze/gpu.rs): the table constants, the texel banks
-// `bank0..` with `bank_word`, and the constants SHIFT (1: shift the stack here) and the
-// workgroup shape below.
+// Needs (prepended by the host, src/env/maze/gpu.rs): the table constants, the texture banks
+// `bank0..` with `bank_word`, and SHIFT (1: the kernel shifts the stack).
 
 const MAX_RAY_STEPS: u32 = 260u;
 const TEX_H: u32 = 128u;
@@ -27,7 +27,8 @@ const TEX_H: u32 = 128u;
 const PAIRS: u32 = 21u;
 const ENVS_PER_WG: u32 = 3u;
 // Packed pixel pairs of one frame: pair (oy, t) = pixels 2t, 2t + 1 of row oy at 21 * oy + t,
-// so frame word w is pairs 2w and 2w + 1.
+// so frame word w is pairs 2w and 2w + 1. The step frame's pair is the low half of the
+// word, the spawn frame's the high half.
 const PAIRS_PER_FRAME: u32 = 882u;
 const U_ROWS: u32 = (OFF_ROWS - OFF_COLS) / 4u;
 
@@ -39,8 +40,7 @@ const U_ROWS: u32 = (OFF_ROWS - OFF_COLS) / 4u;
 // world[OFF_COLS..FIXED_WORDS]: columns, rows, floor/ceiling, light, GE, sprite.
 @group(0) @binding(5) var<uniform> tables: array<vec4<u32>, VIEW_VEC4S>;
 
-var<workgroup> frame_pairs: array<u32, 2646>; // ENVS_PER_WG * PAIRS_PER_FRAME
-var<workgroup> spawn_pairs: array<u32, 2646>;
+var<workgroup> pairs: array<u32, 2646>; // ENVS_PER_WG * PAIRS_PER_FRAME
 
 // Word i of the render tables (i an OFF_* index of the world buffer at or past OFF_COLS).
 fn tab(i: u32) -> u32 {
@@ -421,15 +421,15 @@ fn render_main(
             let s1 = max(max(sb.y, sa.y), s0);
             var oy = 0u;
             while oy < s0 {
-                frame_pairs[pb + oy * PAIRS + t] = row_pair(rb, ra, two, wxa, wxb, oy);
+                pairs[pb + oy * PAIRS + t] = row_pair(rb, ra, two, wxa, wxb, oy);
                 oy += 1u;
             }
             while oy < s1 {
-                frame_pairs[pb + oy * PAIRS + t] = row_pair_spr(rb, ra, two, cam_b.sp, cam_a.sp, wxa, wxb, oy);
+                pairs[pb + oy * PAIRS + t] = row_pair_spr(rb, ra, two, cam_b.sp, cam_a.sp, wxa, wxb, oy);
                 oy += 1u;
             }
             while oy < FRAME_W {
-                frame_pairs[pb + oy * PAIRS + t] = row_pair(rb, ra, two, wxa, wxb, oy);
+                pairs[pb + oy * PAIRS + t] = row_pair(rb, ra, two, wxa, wxb, oy);
                 oy += 1u;
             }
         }
@@ -440,15 +440,18 @@ fn render_main(
             let s1 = max(ss.y, ss.x);
             var oy = 0u;
             while oy < ss.x {
-                spawn_pairs[pb + oy * PAIRS + t] = row_pair(rs, rs, false, wxa, wxb, oy);
+                let i = pb + oy * PAIRS + t;
+                pairs[i] = (pairs[i] & 0xFFFFu) | (row_pair(rs, rs, false, wxa, wxb, oy) << 16u);
                 oy += 1u;
             }
             while oy < s1 {
-                spawn_pairs[pb + oy * PAIRS + t] = row_pair_spr(rs, rs, false, cam_s.sp, cam_s.sp, wxa, wxb, oy);
+                let i = pb + oy * PAIRS + t;
+                pairs[i] = (pairs[i] & 0xFFFFu) | (row_pair_spr(rs, rs, false, cam_s.sp, cam_s.sp, wxa, wxb, oy) << 16u);
                 oy += 1u;
             }
             while oy < FRAME_W {
-                spawn_pairs[pb + oy * PAIRS + t] = row_pair(rs, rs, false, wxa, wxb, oy);
+                let i = pb + oy * PAIRS + t;
+                pairs[i] = (pairs[i] & 0xFFFFu) | (row_pair(rs, rs, false, wxa, wxb, oy) << 16u);
                 oy += 1u;
             }
         }
@@ -469,7 +472,7 @@ fn render_main(
             obs[o + FRAME_WORDS] = obs[o + 2u * FRAME_WORDS];
             obs[o + 2u * FRAME_WORDS] = obs[o + 3u * FRAME_WORDS];
         }
-        obs[o + 3u * FRAME_WORDS] = frame_word(frame_pairs[pb + 2u * w], frame_pairs[pb + 2u * w + 1u], w, v.key_frame);
+        obs[o + 3u * FRAME_WORDS] = frame_word(pairs[pb + 2u * w] & 0xFFFFu, pairs[pb + 2u * w + 1u] & 0xFFFFu, w, v.key_frame);
         w += PAIRS;
     }
     // An env that restarted: the finished episode's last stack goes to final_obs, the new
@@ -483,12 +486,12 @@ fn render_main(
             final_obs[o] = obs[old];
             final_obs[o + FRAME_WORDS] = obs[old + FRAME_WORDS];
             final_obs[o + 2u * FRAME_WORDS] = obs[old + 2u * FRAME_WORDS];
-            final_obs[o + 3u * FRAME_WORDS] = frame_word(frame_pairs[pb + 2u * w], frame_pairs[pb + 2u * w + 1u], w, v.key_frame);
+            final_obs[o + 3u * FRAME_WORDS] = frame_word(pairs[pb + 2u * w] & 0xFFFFu, pairs[pb + 2u * w + 1u] & 0xFFFFu, w, v.key_frame);
         }
         obs[o] = 0u;
         obs[o + FRAME_WORDS] = 0u;
         obs[o + 2u * FRAME_WORDS] = 0u;
-        obs[o + 3u * FRAME_WORDS] = frame_word(spawn_pairs[pb + 2u * w], spawn_pairs[pb + 2u * w + 1u], w, v.key_spawn);
+        obs[o + 3u * FRAME_WORDS] = frame_word(pairs[pb + 2u * w] >> 16u, pairs[pb + 2u * w + 1u] >> 16u, w, v.key_spawn);
         w += PAIRS;
     }
 }

@@ -2,6 +2,7 @@
 //! observation byte, rewards, episode ends, summaries and final observations, step by step
 //! under random actions.
 
+use gpucur::env::maze::gpu::RenderShape;
 use gpucur::env::maze::{MazeEnv, MazeState, MazeView};
 use gpucur::env::rng::{rng_below, rng_key};
 use gpucur::env::{EnvConfig, OBS_BYTES, VecEnv};
@@ -10,9 +11,23 @@ use gpucur::gpu::Backend;
 /// Run `n` envs of `cfg` for `steps` steps on both paths and compare everything each step.
 /// Returns (episodes finished, successes) so callers can check the run was not trivial.
 pub fn compare(cfg: &EnvConfig, n: usize, steps: usize, seed: u32) -> (usize, usize) {
+    compare_in(cfg, n, steps, seed, None)
+}
+
+/// [`compare`] with the WGSL path in render shape `shape` (default: the adapter's).
+pub fn compare_in(
+    cfg: &EnvConfig,
+    n: usize,
+    steps: usize,
+    seed: u32,
+    shape: Option<RenderShape>,
+) -> (usize, usize) {
     let ctx = crate::common::gpu();
     let mut cpu = MazeEnv::new(cfg, &Backend::Cpu, n).unwrap();
-    let mut gpu = MazeEnv::new(cfg, &Backend::Wgpu(ctx), n).unwrap();
+    let mut gpu = match shape {
+        Some(s) => MazeEnv::with_render_shape(cfg, ctx, n, s).unwrap(),
+        None => MazeEnv::new(cfg, &Backend::Wgpu(ctx), n).unwrap(),
+    };
     cpu.reset(seed).unwrap();
     gpu.reset(seed).unwrap();
     let (mut episodes, mut successes) = (0, 0);
@@ -108,7 +123,7 @@ fn wgsl_equals_cpu_twin_dense_with_noise_1024_envs() {
         timeout_tics: Some(200),
         ..EnvConfig::default()
     };
-    let (eps, wins) = compare(&cfg, 1024, 150, 11);
+    let (eps, wins) = compare(&cfg, 1024, 2000, 11);
     assert!(
         eps >= 3 * 1024 && wins > 0,
         "{eps} episodes, {wins} successes"
@@ -123,7 +138,7 @@ fn wgsl_equals_cpu_twin_sparse_1024_envs() {
         living_penalty: -0.0001,
         ..EnvConfig::default()
     };
-    let (eps, _) = compare(&cfg, 1024, 150, 12);
+    let (eps, _) = compare(&cfg, 1024, 2000, 12);
     assert!(eps >= 3 * 1024, "{eps} episodes");
 }
 
@@ -135,7 +150,7 @@ fn wgsl_equals_cpu_twin_very_sparse_no_reward_1024_envs() {
         no_reward: true,
         ..EnvConfig::default()
     };
-    let (eps, wins) = compare(&cfg, 1024, 150, 13);
+    let (eps, wins) = compare(&cfg, 1024, 2000, 13);
     assert!(
         eps >= 3 * 1024 && wins == 0,
         "{eps} episodes, {wins} successes"
@@ -269,4 +284,76 @@ fn encode_step_refuses_to_overflow_the_summary_ring() {
         env.step(&[0; 8]).unwrap();
     }
     assert_eq!(env.take_finished().unwrap().len(), (cap as usize + 10) * 8);
+}
+
+#[test]
+fn wgsl_equals_cpu_twin_in_the_gpu_render_shape() {
+    // The shape a hardware GPU gets (texture banks in storage buffers, the stack shift in the
+    // render kernel), run on this adapter.
+    let cfg = EnvConfig {
+        task: "dense".into(),
+        noise: true,
+        timeout_tics: Some(200),
+        ..EnvConfig::default()
+    };
+    let env = MazeEnv::with_render_shape(&cfg, crate::common::gpu(), 4, RenderShape::HARDWARE);
+    assert_eq!(env.unwrap().render_shape(), Some(RenderShape::HARDWARE));
+    let (eps, wins) = compare_in(&cfg, 256, 400, 16, Some(RenderShape::HARDWARE));
+    assert!(
+        eps >= 3 * 256 && wins > 0,
+        "{eps} episodes, {wins} successes"
+    );
+}
+
+/// A map of one room cut into 21 strips, one per built-in texture (21 texture slots: three
+/// 8-slot banks), or, with `textures = 2`, two strips (one bank).
+fn strip_map(textures: usize) -> std::path::PathBuf {
+    use gpucur::env::maze::map::TEXTURES;
+    let w = 2 * TEXTURES.len();
+    let mut s = String::from("name strips\norigin 0 0\ncell 16\n");
+    for k in 0..TEXTURES.len() {
+        let l = (b'A' + k as u8) as char;
+        let kind = if k % 2 == 0 { "room" } else { "corridor" };
+        s += &format!("area {l} s{k} {kind} {}\n", TEXTURES[k % textures]);
+    }
+    s += "grid\n";
+    s += &"#".repeat(w + 2);
+    s += "\n";
+    for row in 0..10 {
+        s += "#";
+        for c in 0..w {
+            // A few pillars, so that rays stop at different depths.
+            let pillar = row % 4 == 2 && c % 6 == 3;
+            s.push(if pillar {
+                '#'
+            } else {
+                (b'A' + (c / 2) as u8) as char
+            });
+        }
+        s += "#\n";
+    }
+    s += &"#".repeat(w + 2);
+    s += "\nend\n";
+    s += "spot 1 40 -40 0\nspot 2 360 -88 90\nspot 3 600 -136 180\n";
+    s += "goal 200 -88\ntask t spots=1..3 heading=0..360\n";
+    let dir = std::env::temp_dir().join(format!("gpucur-banks-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join(format!("strips{textures}.map"));
+    std::fs::write(&f, s).unwrap();
+    f
+}
+
+#[test]
+fn wgsl_equals_cpu_twin_with_one_and_three_texture_banks() {
+    for (textures, shape) in [(2, None), (21, None), (21, Some(RenderShape::HARDWARE))] {
+        let cfg = EnvConfig {
+            task: "t".into(),
+            map: strip_map(textures).to_str().unwrap().into(),
+            noise: textures == 2,
+            timeout_tics: Some(120),
+            ..EnvConfig::default()
+        };
+        let (eps, _) = compare_in(&cfg, 96, 120, 17, shape);
+        assert!(eps >= 96, "{textures} textures: {eps} episodes");
+    }
 }

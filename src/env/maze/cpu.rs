@@ -1039,20 +1039,21 @@ pub fn render_env(
     final_obs: &mut [u8],
 ) {
     let tb = tables(wd, tex);
-    let mut frame_pairs = [0u32; PAIRS_PER_FRAME];
-    let mut spawn_pairs_ = [0u32; PAIRS_PER_FRAME];
+    // The step frame's pairs in the low halves, the spawn frame's in the high halves.
+    let mut pairs = [0u32; PAIRS_PER_FRAME];
     let mut col = [0u32; FRAME];
     let cam_s = camera(wd, v.sx, v.sy, v.sh);
     for t in 0..PAIRS {
         if step_pairs(isa, wd, &tb, v, t, &mut col) {
             for oy in 0..FRAME {
-                frame_pairs[oy * PAIRS + t] = col[oy];
+                pairs[oy * PAIRS + t] = col[oy];
             }
         }
         if v.spawn != 0 {
             spawn_pairs(isa, wd, &tb, &cam_s, t, &mut col);
             for oy in 0..FRAME {
-                spawn_pairs_[oy * PAIRS + t] = col[oy];
+                let i = oy * PAIRS + t;
+                pairs[i] = (pairs[i] & 0xFFFF) | (col[oy] << 16);
             }
         }
     }
@@ -1064,8 +1065,8 @@ pub fn render_env(
         for w in 0..FB / 4 {
             let nf = frame_word(
                 wd,
-                frame_pairs[2 * w],
-                frame_pairs[2 * w + 1],
+                pairs[2 * w] & 0xFFFF,
+                pairs[2 * w + 1] & 0xFFFF,
                 w as u32,
                 v.key_frame,
             );
@@ -1080,8 +1081,8 @@ pub fn render_env(
             for w in 0..FB / 4 {
                 let nf = frame_word(
                     wd,
-                    frame_pairs[2 * w],
-                    frame_pairs[2 * w + 1],
+                    pairs[2 * w] & 0xFFFF,
+                    pairs[2 * w + 1] & 0xFFFF,
                     w as u32,
                     v.key_frame,
                 );
@@ -1092,8 +1093,8 @@ pub fn render_env(
         for w in 0..FB / 4 {
             let sf = frame_word(
                 wd,
-                spawn_pairs_[2 * w],
-                spawn_pairs_[2 * w + 1],
+                pairs[2 * w] >> 16,
+                pairs[2 * w + 1] >> 16,
                 w as u32,
                 v.key_spawn,
             );

@@ -349,6 +349,26 @@ pub struct MazeEnv {
 impl MazeEnv {
     /// Build `num_envs` envs of `cfg` on `backend` (call [`VecEnv::reset`] before stepping).
     pub fn new(cfg: &EnvConfig, backend: &Backend, num_envs: usize) -> Result<MazeEnv> {
+        MazeEnv::build(cfg, backend, num_envs, None)
+    }
+
+    /// [`MazeEnv::new`] on the WGSL path in render shape `shape` (the default is the shape
+    /// for the adapter, [`gpu::RenderShape::for_adapter`]; every shape gives the same bytes).
+    pub fn with_render_shape(
+        cfg: &EnvConfig,
+        ctx: Arc<crate::gpu::GpuContext>,
+        num_envs: usize,
+        shape: gpu::RenderShape,
+    ) -> Result<MazeEnv> {
+        MazeEnv::build(cfg, &Backend::Wgpu(ctx), num_envs, Some(shape))
+    }
+
+    fn build(
+        cfg: &EnvConfig,
+        backend: &Backend,
+        num_envs: usize,
+        shape: Option<gpu::RenderShape>,
+    ) -> Result<MazeEnv> {
         if num_envs == 0 {
             return Err(Error::config("the number of envs must be at least 1"));
         }
@@ -359,10 +379,11 @@ impl MazeEnv {
         params.ring_capacity = params.num_envs.saturating_mul(RING_STEPS);
         let imp = match backend {
             Backend::Cpu => Imp::Cpu(Box::new(cpu::CpuMaze::new(num_envs))),
-            Backend::Wgpu(ctx) => Imp::Gpu(Box::new(gpu::GpuMaze::new(
+            Backend::Wgpu(ctx) => Imp::Gpu(Box::new(gpu::GpuMaze::with_shape(
                 ctx.clone(),
                 &setup.world,
                 &params,
+                shape.unwrap_or_else(|| gpu::RenderShape::for_adapter(ctx)),
             )?)),
         };
         Ok(MazeEnv {
@@ -380,6 +401,14 @@ impl MazeEnv {
             pending: Vec::new(),
             reset_done: false,
         })
+    }
+
+    /// The render shape of the WGSL path (`None` on the CPU path).
+    pub fn render_shape(&self) -> Option<gpu::RenderShape> {
+        match &self.imp {
+            Imp::Gpu(g) => Some(g.shape()),
+            Imp::Cpu(_) => None,
+        }
     }
 
     /// The map.
