@@ -111,9 +111,10 @@ pub fn compare_in(
     (episodes, successes)
 }
 
-// Sizes: lavapipe runs the WGSL path at roughly 4-5k env-steps/s on CI's 2 cores, so the
-// full-batch runs are 1024 envs x 150 steps per task (short time limits make every env finish
-// and restart episodes), plus one long run of 64 envs x 2100 steps at the default limit.
+// Sizes: 1024 envs x 2000 steps per task (short time limits make every env finish and
+// restart episodes many times), plus one long run of 64 envs x 2100 steps at the default
+// limit. Lavapipe runs the WGSL path at ~24k agent steps per CPU-second and the twin does
+// ~75k, so one task costs ~140 CPU-seconds (docs/maze.md, Tests).
 
 #[test]
 fn wgsl_equals_cpu_twin_dense_with_noise_1024_envs() {
