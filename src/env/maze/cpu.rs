@@ -429,6 +429,7 @@ fn sprite_texel(tb: &Tables, idx: u32) -> u32 {
 /// Cast one ray from (px, py) (local, 1/32 unit) along (rdx, rdy) (2.14) through the grid
 /// (integer DDA: crossing times scaled by |rdx|·|rdy|), and build its column.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn cast_column<'a>(
     wd: World,
     tb: &Tables<'a>,
@@ -898,6 +899,7 @@ unsafe fn frame_rows_avx512(
 
 /// The row loops of [`frame_rows`] with blocks of `BLOCK` rows (the vector width of the
 /// variant: 1 on the baseline target).
+#[allow(clippy::needless_range_loop)] // the row loops index as the WGSL does
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn frame_rows_body<const BLOCK: usize>(
@@ -1002,6 +1004,7 @@ pub fn render_ox(wd: World, cam: &Camera, ox: u32, out: &mut [u32; FRAME]) {
 /// The noise bytes of frame word `w`: `255 << 8j` where pixel `4w + j` is in the noise
 /// rectangle.
 #[inline(always)]
+#[allow(clippy::manual_range_contains)] // as the WGSL reads
 fn noise_mask(w: u32, j: u32) -> u32 {
     let q = 4 * w + j;
     let x = q % FRAME as u32;
@@ -1030,6 +1033,7 @@ fn frame_word(wd: World, lo: u32, hi: u32, w: u32, key: u32) -> u32 {
 /// frame as packed pixel pairs, the word phase shifts the stack, writes the final
 /// observation of a finished episode, and the new frame. `tex` is [`texels`] of `wd`; `isa`
 /// picks the compiled row loops (one the CPU lacks falls back to the baseline).
+#[allow(clippy::needless_range_loop)]
 pub fn render_env(
     isa: Isa,
     wd: World,
