@@ -60,12 +60,17 @@ impl RenderShape {
         shift_by_copy: false,
     };
 
-    /// The shape measured faster on `ctx`'s kind of adapter.
+    /// The shape measured faster on `ctx`'s kind of adapter (uniform banks only where a
+    /// 64 KiB bank fits the device's uniform-binding limit).
     pub fn for_adapter(ctx: &GpuContext) -> RenderShape {
-        if ctx.is_software() {
-            RenderShape::SOFTWARE
-        } else {
-            RenderShape::HARDWARE
+        if !ctx.is_software() {
+            return RenderShape::HARDWARE;
+        }
+        let bank_bytes = (tables::BANK_WORDS * 4) as u64;
+        RenderShape {
+            uniform_texels: ctx.device.limits().max_uniform_buffer_binding_size as u64
+                >= bank_bytes,
+            ..RenderShape::SOFTWARE
         }
     }
 }
@@ -171,6 +176,14 @@ impl GpuMaze {
             ),
         ] {
             check_size(&ctx, what, bytes)?;
+        }
+        let bank_bytes = (tables::BANK_WORDS * 4) as u64;
+        let uniform_limit = ctx.device.limits().max_uniform_buffer_binding_size as u64;
+        if shape.uniform_texels && uniform_limit < bank_bytes {
+            return Err(Error::Gpu(format!(
+                "the maze render shape {shape:?} needs {bank_bytes}-byte uniform bindings, \
+                 more than this device's limit ({uniform_limit} bytes)"
+            )));
         }
         let off_tex = params.off_tex as usize;
         let slots = (world.len() - off_tex) / tables::TEX_WORDS;
