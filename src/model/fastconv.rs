@@ -120,8 +120,8 @@ fn flex_tensor(data: Vec<f32>, shape: Vec<usize>) -> FlexTensor {
 }
 
 /// Rows `[nb · Ho · Wo, 9 Cin]` of the im2col matrix for images `b0 .. b0 + nb`.
-fn im2col(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut Vec<f32>) {
-    cols.resize(nb * g.pix() * g.k(), 0.0);
+fn im2col(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut [f32]) {
+    assert_eq!(cols.len(), nb * g.pix() * g.k());
     // Fixed channel counts let the per-tap copies compile to a few vector moves.
     match g.cin {
         4 => im2col_c::<4>(x, g, b0, nb, cols),
@@ -253,16 +253,52 @@ fn matmul(
     rhs_cs: usize,
 ) {
     assert!(dst.len() >= m * n);
+    // SAFETY: `dst` holds m × n writable elements (checked above).
+    unsafe {
+        matmul_into(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            lhs,
+            lhs_rs,
+            lhs_cs,
+            rhs,
+            rhs_rs,
+            rhs_cs,
+        )
+    }
+}
+
+/// [`matmul`] into raw (possibly uninitialised) memory; every one of the `m × n` row-major
+/// elements is written.
+///
+/// # Safety
+/// `dst` must be valid for writes of `m × n` elements and not alias `lhs` or `rhs`.
+#[allow(clippy::too_many_arguments)]
+unsafe fn matmul_into(
+    m: usize,
+    n: usize,
+    k: usize,
+    dst: *mut f32,
+    lhs: &[f32],
+    lhs_rs: usize,
+    lhs_cs: usize,
+    rhs: &[f32],
+    rhs_rs: usize,
+    rhs_cs: usize,
+) {
     assert!(m == 0 || k == 0 || lhs.len() > (m - 1) * lhs_rs + (k - 1) * lhs_cs);
     assert!(n == 0 || k == 0 || rhs.len() > (k - 1) * rhs_rs + (n - 1) * rhs_cs);
-    // SAFETY: the asserts above keep every index gemm reads (lhs, rhs) and writes (dst, m × n
-    // row-major) inside the slices; the slices do not alias (dst is borrowed mutably).
+    // SAFETY: the asserts keep every index gemm reads inside `lhs` and `rhs`; the caller
+    // guarantees `dst` (m × n, row-major) is writable and unaliased. With `read_dst = false`
+    // gemm only writes `dst`.
     unsafe {
         gemm::gemm(
             m,
             n,
             k,
-            dst.as_mut_ptr(),
+            dst,
             1,
             n as isize,
             false,
@@ -280,6 +316,37 @@ fn matmul(
             gemm::Parallelism::None,
         );
     }
+}
+
+thread_local! {
+    /// Per-thread im2col scratch, kept between calls (it only grows).
+    static SCRATCH: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Run `f` on this thread's scratch buffer of `len` elements (contents unspecified).
+fn with_scratch<R>(len: usize, f: impl FnOnce(&mut [f32]) -> R) -> R {
+    SCRATCH.with(|s| {
+        let mut v = s.borrow_mut();
+        if v.len() < len {
+            v.resize(len, 0.0);
+        }
+        f(&mut v[..len])
+    })
+}
+
+/// A `Vec<f32>` of `n` elements whose every element `fill` writes exactly once, without
+/// zeroing it first. `fill` gets disjoint chunks of `chunk` elements (the last one shorter)
+/// with their index and must write all of each chunk through the given pointer.
+fn filled_vec(n: usize, chunk: usize, fill: impl Fn(usize, *mut f32, usize) + Sync) -> Vec<f32> {
+    let mut v: Vec<std::mem::MaybeUninit<f32>> = Vec::with_capacity(n);
+    // SAFETY: MaybeUninit needs no initialisation.
+    unsafe { v.set_len(n) };
+    v.par_chunks_mut(chunk.max(1))
+        .enumerate()
+        .for_each(|(i, c)| fill(i, c.as_mut_ptr().cast::<f32>(), c.len()));
+    let mut v = std::mem::ManuallyDrop::new(v);
+    // SAFETY: `fill` wrote every element; MaybeUninit<f32> and f32 have the same layout.
+    unsafe { Vec::from_raw_parts(v.as_mut_ptr().cast::<f32>(), v.len(), v.capacity()) }
 }
 
 /// `exp(z)` for `z <= 0` without a library call, so that the ELU loop vectorises:
@@ -358,31 +425,40 @@ unsafe fn bias_elu_avx2(y: &mut [f32], bias: &[f32]) {
 /// Forward on plain slices: `y = ELU(im2col(x) · w + b)`.
 fn forward(x: &[f32], w: &[f32], bias: &[f32], g: &Geom) -> Vec<f32> {
     let ipc = g.images_per_chunk();
-    let mut y = vec![0.0f32; g.b * g.pix() * g.cout];
-    y.par_chunks_mut(ipc * g.pix() * g.cout)
-        .enumerate()
-        .for_each_init(Vec::new, |cols, (c, yc)| {
-            let b0 = c * ipc;
-            let nb = yc.len() / (g.pix() * g.cout);
+    let per_image = g.pix() * g.cout;
+    filled_vec(g.b * per_image, ipc * per_image, |c, yc, len| {
+        let b0 = c * ipc;
+        let nb = len / per_image;
+        let rows = nb * g.pix();
+        with_scratch(rows * g.k(), |cols| {
             im2col(x, g, b0, nb, cols);
-            let rows = nb * g.pix();
-            matmul(rows, g.cout, g.k(), yc, cols, g.k(), 1, w, g.cout, 1);
-            bias_elu(yc, bias);
+            // SAFETY: `yc` is this chunk's `rows × cout` elements, written in full here.
+            unsafe { matmul_into(rows, g.cout, g.k(), yc, cols, g.k(), 1, w, g.cout, 1) };
         });
-    y
+        // SAFETY: the product above initialised all `len` elements.
+        let yc = unsafe { std::slice::from_raw_parts_mut(yc, len) };
+        bias_elu(yc, bias);
+    })
 }
 
 /// `dz = dy · ELU'(z)`, with `ELU'(z) = 1` where `y > 0`, else `y + 1` (= `exp(z)`).
 fn elu_grad(y: &[f32], dy: &[f32]) -> Vec<f32> {
-    let mut dz = vec![0.0f32; y.len()];
-    dz.par_chunks_mut(1 << 16)
-        .zip(y.par_chunks(1 << 16).zip(dy.par_chunks(1 << 16)))
-        .for_each(|(d, (y, g))| {
-            for ((d, y), g) in d.iter_mut().zip(y).zip(g) {
-                *d = if *y > 0.0 { *g } else { *g * (*y + 1.0) };
-            }
-        });
-    dz
+    const CHUNK: usize = 1 << 16;
+    filled_vec(y.len(), CHUNK, |c, d, len| {
+        let (y, g) = (
+            &y[c * CHUNK..c * CHUNK + len],
+            &dy[c * CHUNK..c * CHUNK + len],
+        );
+        for i in 0..len {
+            let v = if y[i] > 0.0 {
+                g[i]
+            } else {
+                g[i] * (y[i] + 1.0)
+            };
+            // SAFETY: `d` points at this chunk's `len` elements.
+            unsafe { d.add(i).write(v) };
+        }
+    })
 }
 
 /// `dW = im2col(x)ᵀ · dz` and `db = Σ_rows dz`, partial sums per chunk added in chunk order.
@@ -392,15 +468,17 @@ fn weight_grads(x: &[f32], dz: &[f32], g: &Geom) -> (Vec<f32>, Vec<f32>) {
     let (k, cout) = (g.k(), g.cout);
     let partials: Vec<(Vec<f32>, Vec<f32>)> = (0..chunks)
         .into_par_iter()
-        .map_init(Vec::new, |cols, c| {
+        .map(|c| {
             let b0 = c * ipc;
             let nb = ipc.min(g.b - b0);
-            im2col(x, g, b0, nb, cols);
             let rows = nb * g.pix();
             let dzc = &dz[b0 * g.pix() * cout..(b0 + nb) * g.pix() * cout];
             let mut dw = vec![0.0f32; k * cout];
-            // colsᵀ [k × rows]: element (i, r) is cols[r * k + i].
-            matmul(k, cout, rows, &mut dw, cols, 1, k, dzc, cout, 1);
+            with_scratch(rows * k, |cols| {
+                im2col(x, g, b0, nb, cols);
+                // colsᵀ [k × rows]: element (i, r) is cols[r * k + i].
+                matmul(k, cout, rows, &mut dw, cols, 1, k, dzc, cout, 1);
+            });
             let mut db = vec![0.0f32; cout];
             for r in dzc.chunks_exact(cout) {
                 for (s, v) in db.iter_mut().zip(r) {
@@ -429,19 +507,19 @@ fn input_grad(dz: &[f32], w: &[f32], g: &Geom) -> Vec<f32> {
     let (k, cout) = (g.k(), g.cout);
     let img = g.h * g.w * g.cin;
     let mut dx = vec![0.0f32; g.b * img];
-    dx.par_chunks_mut(ipc * img).enumerate().for_each_init(
-        Vec::new,
-        |dcols: &mut Vec<f32>, (c, dxc)| {
+    dx.par_chunks_mut(ipc * img)
+        .enumerate()
+        .for_each(|(c, dxc)| {
             let b0 = c * ipc;
             let nb = dxc.len() / img;
             let rows = nb * g.pix();
-            dcols.resize(rows * k, 0.0);
             let dzc = &dz[b0 * g.pix() * cout..(b0 + nb) * g.pix() * cout];
-            // Wᵀ [cout × k]: element (c, i) is w[i * cout + c].
-            matmul(rows, k, cout, dcols, dzc, cout, 1, w, 1, cout);
-            col2im(dcols, g, nb, dxc);
-        },
-    );
+            with_scratch(rows * k, |dcols| {
+                // Wᵀ [cout × k]: element (c, i) is w[i * cout + c].
+                matmul(rows, k, cout, dcols, dzc, cout, 1, w, 1, cout);
+                col2im(dcols, g, nb, dxc);
+            });
+        });
     dx
 }
 

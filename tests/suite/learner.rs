@@ -93,6 +93,11 @@ fn parameter_counts_match_reference_md() {
     let l = Learner::new(LearnerConfig::default(), 14, dev.clone(), 0).unwrap();
     assert_eq!(l.policy_params(), 589_317 + 10 * 257);
     assert_eq!(l.icm_params(), 326_692 + 10 * (256 + 1) + 10 * 256);
+    // ICM-pixels: encoder 28,928 + [288 + 4 → 288] 84,384 + transposed convs 3 × 9,216 + 1,152.
+    let mut px = LearnerConfig::default();
+    px.curiosity = Curiosity::Pixels;
+    let l = Learner::new(px, 4, dev.clone(), 0).unwrap();
+    assert_eq!(l.icm_params(), 142_112, "ICM-pixels");
     let mut none = LearnerConfig::default();
     none.curiosity = Curiosity::None;
     assert_eq!(Learner::new(none, 4, dev, 0).unwrap().icm_params(), 0);
