@@ -1015,3 +1015,23 @@ fn fused_cpu_convolutions_match_burn_conv2d_forward_and_backward() {
     let slow = f32s2(enc_inf.forward_with(xb, 0, ConvPath::Burn));
     close(&fast, &slow, 1e-4, 1e-6);
 }
+
+#[test]
+fn a_non_finite_loss_is_an_error_and_leaves_the_weights_unchanged() {
+    let dev = flex();
+    let mut l = Learner::new(small_cfg(Curiosity::None, PolicyKind::Ff), 4, dev.clone(), 0).unwrap();
+    let mut cfg = small_cfg(Curiosity::None, PolicyKind::Ff);
+    cfg.reward_clip = None; // a clip would turn the NaN into a number
+    let mut l2 = Learner::new(cfg, 4, dev.clone(), 0).unwrap();
+    let mut r = visible_action_rollout(&l, 2, 2, 1);
+    r.rewards = Tensor::from_data(TensorData::new(vec![0.0, f32::NAN, 0.0, 0.0], [2, 2]), &dev);
+    for learner in [&mut l, &mut l2] {
+        let before = named_params(learner.policy()).unwrap();
+        match learner.update(&r) {
+            Err(gpucur::Error::Diverged(msg)) => assert!(msg.contains("non-finite"), "{msg}"),
+            other => panic!("expected Diverged, got {other:?}"),
+        }
+        assert_eq!(named_params(learner.policy()).unwrap(), before);
+        assert_eq!(learner.updates(), 0);
+    }
+}
