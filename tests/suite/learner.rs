@@ -1019,7 +1019,13 @@ fn fused_cpu_convolutions_match_burn_conv2d_forward_and_backward() {
 #[test]
 fn a_non_finite_loss_is_an_error_and_leaves_the_weights_unchanged() {
     let dev = flex();
-    let mut l = Learner::new(small_cfg(Curiosity::None, PolicyKind::Ff), 4, dev.clone(), 0).unwrap();
+    let mut l = Learner::new(
+        small_cfg(Curiosity::None, PolicyKind::Ff),
+        4,
+        dev.clone(),
+        0,
+    )
+    .unwrap();
     let mut cfg = small_cfg(Curiosity::None, PolicyKind::Ff);
     cfg.reward_clip = None; // a clip would turn the NaN into a number
     let mut l2 = Learner::new(cfg, 4, dev.clone(), 0).unwrap();

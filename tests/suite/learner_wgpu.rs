@@ -19,15 +19,27 @@ fn host(t: Tensor<2>) -> Vec<f32> {
     t.into_data().try_into_vec_as::<f32>().unwrap()
 }
 
+/// Relative error in the max norm: `max |a − b| <= tol · max |a|` (element-wise relative
+/// error is meaningless for entries near zero).
 fn assert_rel(a: &[f32], b: &[f32], tol: f32, what: &str) {
     assert_eq!(a.len(), b.len(), "{what}");
-    let scale = a.iter().fold(0f32, |m, x| m.max(x.abs())).max(1e-6);
-    for (i, (x, y)) in a.iter().zip(b).enumerate() {
-        assert!(
-            (x - y).abs() <= tol * x.abs().max(y.abs()).max(scale * 1e-2),
-            "{what}[{i}]: flex {x} vs wgpu {y}"
+    let scale = a.iter().fold(0f32, |m, x| m.max(x.abs())).max(1e-12);
+    let (i, d) = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .enumerate()
+        .fold(
+            (0, 0f32),
+            |(bi, bd), (i, d)| if d > bd { (i, d) } else { (bi, bd) },
         );
-    }
+    eprintln!("{what}: max |flex − wgpu| / max |flex| = {:.2e}", d / scale);
+    assert!(
+        d <= tol * scale,
+        "{what}[{i}]: flex {} vs wgpu {} (max |flex| {scale})",
+        a[i],
+        b[i]
+    );
 }
 
 #[test]
@@ -113,28 +125,25 @@ fn wgpu_update_matches_flex() {
     let rw = crate::learner::rollout_from(&wgpu, &frames, acts, rew, term, trunc, n);
     let sf = flex.update(&rf).unwrap();
     let sw = wgpu.update(&rw).unwrap();
-    assert_rel(
-        &[
-            sf.total_loss,
-            sf.policy_loss,
-            sf.value_loss,
-            sf.inverse_loss,
-            sf.forward_loss,
-            sf.grad_norm_policy,
-            sf.grad_norm_icm,
-        ],
-        &[
-            sw.total_loss,
-            sw.policy_loss,
-            sw.value_loss,
-            sw.inverse_loss,
-            sw.forward_loss,
-            sw.grad_norm_policy,
-            sw.grad_norm_icm,
-        ],
-        1e-3,
-        "update statistics",
-    );
+    for (name, f, w) in [
+        ("total_loss", sf.total_loss, sw.total_loss),
+        ("policy_loss", sf.policy_loss, sw.policy_loss),
+        ("value_loss", sf.value_loss, sw.value_loss),
+        ("entropy", sf.entropy, sw.entropy),
+        ("inverse_loss", sf.inverse_loss, sw.inverse_loss),
+        ("forward_loss", sf.forward_loss, sw.forward_loss),
+        ("intrinsic_reward", sf.intrinsic_reward, sw.intrinsic_reward),
+        ("grad_norm_policy", sf.grad_norm_policy, sw.grad_norm_policy),
+        ("grad_norm_icm", sf.grad_norm_icm, sw.grad_norm_icm),
+    ] {
+        assert_rel(&[f], &[w], 1e-3, name);
+    }
+    // The weights after the step agree too.
+    let pf = gpucur::model::params::named_params(flex.policy()).unwrap();
+    let pw = gpucur::model::params::named_params(wgpu.policy()).unwrap();
+    for (a, b) in pf.iter().zip(&pw) {
+        assert_rel(&a.values, &b.values, 1e-3, &a.path);
+    }
     // The optimiser step after the statistics' read-back is still queued: wait for it. On
     // lavapipe the queue thread JIT-compiles kernels at their first dispatch, and a process
     // that exits meanwhile crashes in LLVM as `exit` tears LLVM's globals down under that
