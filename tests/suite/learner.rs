@@ -1041,3 +1041,29 @@ fn a_non_finite_loss_is_an_error_and_leaves_the_weights_unchanged() {
         assert_eq!(learner.updates(), 0);
     }
 }
+
+#[test]
+fn forward_trains_encoder_option_decides_whether_l_f_reaches_the_icm_encoder() {
+    let dev = flex();
+    for trains in [true, false] {
+        let mut cfg = small_cfg(Curiosity::Icm, PolicyKind::Ff);
+        cfg.beta = 1.0; // only L_F in the ICM loss
+        cfg.forward_trains_encoder = trains;
+        let mut l = Learner::new(cfg, 4, dev.clone(), 3).unwrap();
+        let r = visible_action_rollout(&l, 2, 3, 1);
+        let enc = |l: &Learner| named_params(&l.icm().unwrap().encoder).unwrap();
+        let fwd = |l: &Learner| named_params(&l.icm().unwrap().fwd_out).unwrap();
+        let (e0, f0) = (enc(&l), fwd(&l));
+        l.update(&r).unwrap();
+        assert_ne!(fwd(&l), f0, "the forward model always trains");
+        if trains {
+            assert_ne!(enc(&l), e0, "L_F trains the ICM encoder (reference code)");
+        } else {
+            assert_eq!(
+                enc(&l),
+                e0,
+                "with forward_trains_encoder = false it does not"
+            );
+        }
+    }
+}
