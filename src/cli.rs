@@ -75,7 +75,7 @@ pub struct BenchLearnArgs {
     /// update, act, or both.
     #[arg(long, value_enum, default_value_t = LearnBenchKind::Both)]
     pub kind: LearnBenchKind,
-    /// Envs per forward/backward pass of an update (0: all); bounds memory.
+    /// Envs per forward/backward pass of an update (0: automatic, 64 on the CPU, all on a GPU).
     #[arg(long, default_value_t = 0)]
     pub update_env_chunk: usize,
     /// One JSON object per row instead of a table.

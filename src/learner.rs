@@ -243,6 +243,11 @@ pub fn tune_allocator() {
     });
 }
 
+/// Envs per forward/backward pass on the CPU backend when `update_env_chunk` is 0: at 256 envs a
+/// whole-batch pass spends 18% more CPU time than four passes of 64 (activations of 5,376 frames
+/// no longer fit the caches; measured with `gpucur bench learn --update-env-chunk`).
+pub const CPU_ENV_CHUNK: usize = 64;
+
 const POLICY_SALT: u64 = 0x706f_6c69;
 const ICM_SALT: u64 = 0x0069_636d;
 
@@ -537,10 +542,10 @@ impl Learner {
             None
         };
 
-        let chunk = if cfg.update_env_chunk == 0 {
-            n
-        } else {
-            cfg.update_env_chunk.min(n)
+        let chunk = match cfg.update_env_chunk {
+            0 if crate::model::fastconv::is_flex(&dev) => CPU_ENV_CHUNK.min(n),
+            0 => n,
+            c => c.min(n),
         };
         let mut g_policy = Grads::default();
         let mut g_icm = Grads::default();
