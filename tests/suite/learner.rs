@@ -93,6 +93,11 @@ fn parameter_counts_match_reference_md() {
     let l = Learner::new(LearnerConfig::default(), 14, dev.clone(), 0).unwrap();
     assert_eq!(l.policy_params(), 589_317 + 10 * 257);
     assert_eq!(l.icm_params(), 326_692 + 10 * (256 + 1) + 10 * 256);
+    // ICM-pixels: encoder 28,928 + [288 + 4 → 288] 84,384 + transposed convs 3 × 9,216 + 1,152.
+    let mut px = LearnerConfig::default();
+    px.curiosity = Curiosity::Pixels;
+    let l = Learner::new(px, 4, dev.clone(), 0).unwrap();
+    assert_eq!(l.icm_params(), 142_112, "ICM-pixels");
     let mut none = LearnerConfig::default();
     none.curiosity = Curiosity::None;
     assert_eq!(Learner::new(none, 4, dev, 0).unwrap().icm_params(), 0);
@@ -1009,4 +1014,56 @@ fn fused_cpu_convolutions_match_burn_conv2d_forward_and_backward() {
     let fast = f32s2(enc_inf.forward_with(xb.clone(), 0, ConvPath::Auto));
     let slow = f32s2(enc_inf.forward_with(xb, 0, ConvPath::Burn));
     close(&fast, &slow, 1e-4, 1e-6);
+}
+
+#[test]
+fn a_non_finite_loss_is_an_error_and_leaves_the_weights_unchanged() {
+    let dev = flex();
+    let mut l = Learner::new(
+        small_cfg(Curiosity::None, PolicyKind::Ff),
+        4,
+        dev.clone(),
+        0,
+    )
+    .unwrap();
+    let mut cfg = small_cfg(Curiosity::None, PolicyKind::Ff);
+    cfg.reward_clip = None; // a clip would turn the NaN into a number
+    let mut l2 = Learner::new(cfg, 4, dev.clone(), 0).unwrap();
+    let mut r = visible_action_rollout(&l, 2, 2, 1);
+    r.rewards = Tensor::from_data(TensorData::new(vec![0.0, f32::NAN, 0.0, 0.0], [2, 2]), &dev);
+    for learner in [&mut l, &mut l2] {
+        let before = named_params(learner.policy()).unwrap();
+        match learner.update(&r) {
+            Err(gpucur::Error::Diverged(msg)) => assert!(msg.contains("non-finite"), "{msg}"),
+            other => panic!("expected Diverged, got {other:?}"),
+        }
+        assert_eq!(named_params(learner.policy()).unwrap(), before);
+        assert_eq!(learner.updates(), 0);
+    }
+}
+
+#[test]
+fn forward_trains_encoder_option_decides_whether_l_f_reaches_the_icm_encoder() {
+    let dev = flex();
+    for trains in [true, false] {
+        let mut cfg = small_cfg(Curiosity::Icm, PolicyKind::Ff);
+        cfg.beta = 1.0; // only L_F in the ICM loss
+        cfg.forward_trains_encoder = trains;
+        let mut l = Learner::new(cfg, 4, dev.clone(), 3).unwrap();
+        let r = visible_action_rollout(&l, 2, 3, 1);
+        let enc = |l: &Learner| named_params(&l.icm().unwrap().encoder).unwrap();
+        let fwd = |l: &Learner| named_params(&l.icm().unwrap().fwd_out).unwrap();
+        let (e0, f0) = (enc(&l), fwd(&l));
+        l.update(&r).unwrap();
+        assert_ne!(fwd(&l), f0, "the forward model always trains");
+        if trains {
+            assert_ne!(enc(&l), e0, "L_F trains the ICM encoder (reference code)");
+        } else {
+            assert_eq!(
+                enc(&l),
+                e0,
+                "with forward_trains_encoder = false it does not"
+            );
+        }
+    }
 }
