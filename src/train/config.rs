@@ -63,8 +63,9 @@ impl TrainConfig {
         self.total_steps.div_ceil(self.steps_per_update())
     }
 
-    /// Fill in the memory chunking the learner leaves at 0 ("all at once"), for `backend`:
-    /// - on the CPU, updates run `⌈1280 / T⌉` envs per forward/backward pass (gradients are
+    /// Fill in the memory chunking the learner leaves at 0 (automatic), for `backend`:
+    /// - on the CPU, updates run `⌈1280 / T⌉` envs per forward/backward pass (the learner's own
+    ///   automatic [`crate::learner::CPU_ENV_CHUNK`] = 64 at T = 20, scaled here by T; gradients are
     ///   accumulated, the result equals one pass up to float rounding): besides bounding memory
     ///   (≈450 KB per transition in one pass; 4096 envs × 20 steps would need > 24 GB), passes of
     ///   about 1,280 transitions stay in cache and were faster here (256 envs: 5.3 s vs 9.0 s);

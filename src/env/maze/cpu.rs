@@ -1153,9 +1153,15 @@ impl CpuMaze {
         }
     }
 
+    /// Take the world's textures (what `reset` does first; a batch restored from a snapshot
+    /// calls it instead of `reset`).
+    pub fn load_world(&mut self, wd: World) {
+        self.tex = texels(wd);
+    }
+
     /// Reset every env (the reset kernel, then the render kernel).
     pub fn reset(&mut self, wd: World) {
-        self.tex = texels(wd);
+        self.load_world(wd);
         self.ring.clear();
         self.rewards.fill(0.0);
         self.terminated.fill(0);

@@ -635,8 +635,14 @@ impl VecEnv for MazeEnv {
         };
         self.pending = e.pending;
         self.params = params;
+        let world = self.setup.world.clone();
         match &mut self.imp {
             Imp::Cpu(cm) => {
+                cm.load_world(cpu::World {
+                    w: &world,
+                    b: bytemuck::cast_slice(&world),
+                    p: &params,
+                });
                 cm.state = snap.states;
                 cm.views = snap.views;
                 cm.obs = snap.obs;
