@@ -15,6 +15,10 @@ pub struct TrainBenchRow {
     pub device: String,
     /// Env name.
     pub env: String,
+    /// Policy network (`lstm`, `ff`).
+    pub policy: String,
+    /// Curiosity (`icm`, `none`, ...).
+    pub curiosity: String,
     /// Number of envs.
     pub envs: usize,
     /// Steps per env per update.
@@ -57,6 +61,8 @@ pub fn bench_train(cfg: TrainConfig, backend: Backend, updates: u64) -> Result<T
         backend: name,
         device,
         env: t.cfg.env.kind.to_string(),
+        policy: t.cfg.learner.policy.to_string(),
+        curiosity: t.cfg.curiosity_label(),
         envs: t.cfg.num_envs,
         rollout: t.cfg.rollout,
         updates,
