@@ -827,11 +827,7 @@ fn check_golden(name: &str, w: usize, h: usize, px: &[u8]) {
 /// The 42x42 frame and the 160x120 source frame seen from a pose.
 fn frames_at(env: &MazeEnv, x: f64, y: f64, deg: f64) -> (Vec<u8>, Vec<u8>) {
     let p = *env.params();
-    let wd = cpu::World {
-        w: env.world(),
-        b: bytemuck::cast_slice(env.world()),
-        p: &p,
-    };
+    let wd = cpu::World::new(env.world(), &p);
     let (xf, yf) = ((x * 65536.0) as i32, (y * 65536.0) as i32);
     let h = gpucur::env::maze::map::degrees_to_bam(deg);
     let mut small = vec![0u8; FB];
@@ -929,11 +925,7 @@ fn every_cpu_render_variant_gives_the_same_bytes() {
         poses.extend(env.states().unwrap().iter().map(|s| (s.x, s.y, s.heading)));
     }
     let p = *env.params();
-    let wd = cpu::World {
-        w: env.world(),
-        b: bytemuck::cast_slice(env.world()),
-        p: &p,
-    };
+    let wd = cpu::World::new(env.world(), &p);
     let tex = cpu::texels(wd);
     let draw = |isa: cpu::Isa, v: &MazeView| {
         let mut obs: Vec<u8> = (0..OBS_BYTES).map(|i| (i * 31 % 251) as u8).collect();

@@ -46,6 +46,17 @@ pub struct World<'a> {
     pub p: &'a MazeParams,
 }
 
+impl<'a> World<'a> {
+    /// The world words `w` (both views of them) with params `p`.
+    pub fn new(w: &'a [u32], p: &'a MazeParams) -> World<'a> {
+        World {
+            w,
+            b: bytemuck::cast_slice(w),
+            p,
+        }
+    }
+}
+
 // ---- common.wgsl ------------------------------------------------------------------------
 
 #[inline(always)]

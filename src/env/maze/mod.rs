@@ -486,12 +486,7 @@ impl VecEnv for MazeEnv {
         let world = self.setup.world.clone();
         match &mut self.imp {
             Imp::Cpu(c) => {
-                let wd = cpu::World {
-                    w: &world,
-                    b: bytemuck::cast_slice(&world),
-                    p: &params,
-                };
-                c.reset(wd);
+                c.reset(cpu::World::new(&world, &params));
             }
             Imp::Gpu(g) => g.reset(&params)?,
         }
@@ -514,12 +509,7 @@ impl VecEnv for MazeEnv {
         let params = self.params;
         let world = self.setup.world.clone();
         if let Imp::Cpu(c) = &mut self.imp {
-            let wd = cpu::World {
-                w: &world,
-                b: bytemuck::cast_slice(&world),
-                p: &params,
-            };
-            c.step(wd, actions);
+            c.step(cpu::World::new(&world, &params), actions);
         }
         Ok(())
     }
@@ -638,11 +628,7 @@ impl VecEnv for MazeEnv {
         let world = self.setup.world.clone();
         match &mut self.imp {
             Imp::Cpu(cm) => {
-                cm.load_world(cpu::World {
-                    w: &world,
-                    b: bytemuck::cast_slice(&world),
-                    p: &params,
-                });
+                cm.load_world(cpu::World::new(&world, &params));
                 cm.state = snap.states;
                 cm.views = snap.views;
                 cm.obs = snap.obs;

@@ -111,16 +111,7 @@ pub fn render_episode(
     let debug = {
         let p = *env.params();
         let w = env.world();
-        cpu::full_frame(
-            cpu::World {
-                w,
-                b: bytemuck::cast_slice(w),
-                p: &p,
-            },
-            s0.x,
-            s0.y,
-            s0.heading,
-        )
+        cpu::full_frame(cpu::World::new(w, &p), s0.x, s0.y, s0.heading)
     };
     const FB: usize = FRAME * FRAME;
     let mut frames: Vec<Vec<u8>> = vec![env.observations()?[3 * FB..OBS_BYTES].to_vec()];
