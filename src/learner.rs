@@ -243,10 +243,19 @@ pub fn tune_allocator() {
     });
 }
 
-/// Envs per forward/backward pass on the CPU backend when `update_env_chunk` is 0: at 256 envs a
-/// whole-batch pass spends 18% more CPU time than four passes of 64 (activations of 5,376 frames
-/// no longer fit the caches; measured with `gpucur bench learn --update-env-chunk`).
-pub const CPU_ENV_CHUNK: usize = 64;
+/// Transitions per forward/backward pass on the CPU backend when `update_env_chunk` is 0: at 256
+/// envs × 20 steps a whole-batch pass spends 18% more CPU time than four passes of 64 envs
+/// (activations of 5,376 frames no longer fit the caches; measured with `gpucur bench learn
+/// --update-env-chunk`; 256 envs: 5.3 s vs 9.0 s per update). Also bounds memory: one pass
+/// holds ≈450 KB per transition, so 4096 envs × 20 steps in one pass would need > 24 GB.
+pub const CPU_TRANSITIONS_PER_PASS: usize = 1280;
+
+/// Envs per forward/backward pass of an update on the CPU backend with rollouts of `rollout`
+/// steps, when `update_env_chunk` is 0: `⌈CPU_TRANSITIONS_PER_PASS / T⌉` (64 at T = 20). The one
+/// rule both the learner and [`crate::train::TrainConfig::resolve_chunks`] apply.
+pub fn cpu_update_env_chunk(rollout: usize) -> usize {
+    CPU_TRANSITIONS_PER_PASS.div_ceil(rollout.max(1)).max(1)
+}
 
 const POLICY_SALT: u64 = 0x706f_6c69;
 const ICM_SALT: u64 = 0x0069_636d;
@@ -543,7 +552,7 @@ impl Learner {
         };
 
         let chunk = match cfg.update_env_chunk {
-            0 if crate::model::fastconv::is_flex(&dev) => CPU_ENV_CHUNK.min(n),
+            0 if crate::model::fastconv::is_flex(&dev) => cpu_update_env_chunk(t_len).min(n),
             0 => n,
             c => c.min(n),
         };

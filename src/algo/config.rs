@@ -145,8 +145,8 @@ pub struct LearnerConfig {
     /// Frames per convolution call in the encoders; 0: all at once [0].
     pub encoder_chunk: usize,
     /// Envs per forward/backward pass of an update (gradients are accumulated, the result is
-    /// the same up to float rounding); 0: automatic, 64 on the CPU backend
-    /// ([`crate::learner::CPU_ENV_CHUNK`]) and the whole batch on a GPU [0].
+    /// the same up to float rounding); 0: automatic, `⌈1280 / T⌉` (64 at T = 20) on the CPU
+    /// backend ([`crate::learner::cpu_update_env_chunk`]) and the whole batch on a GPU [0].
     pub update_env_chunk: usize,
 }
 

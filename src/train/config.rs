@@ -64,11 +64,9 @@ impl TrainConfig {
     }
 
     /// Fill in the memory chunking the learner leaves at 0 (automatic), for `backend`:
-    /// - on the CPU, updates run `⌈1280 / T⌉` envs per forward/backward pass (the learner's own
-    ///   automatic [`crate::learner::CPU_ENV_CHUNK`] = 64 at T = 20, scaled here by T; gradients are
-    ///   accumulated, the result equals one pass up to float rounding): besides bounding memory
-    ///   (≈450 KB per transition in one pass; 4096 envs × 20 steps would need > 24 GB), passes of
-    ///   about 1,280 transitions stay in cache and were faster here (256 envs: 5.3 s vs 9.0 s);
+    /// - on the CPU, updates run [`crate::learner::cpu_update_env_chunk`] envs per
+    ///   forward/backward pass (`⌈1280 / T⌉`, 64 at T = 20; gradients are accumulated, the result
+    ///   equals one pass up to float rounding), which bounds memory and stays in cache;
     /// - on wgpu, chunks keep the largest activation (the first conv layer's,
     ///   `channels × 21 × 21` floats a frame) within a quarter of the device's largest storage
     ///   binding (lavapipe: 128 MiB), for inference (`encoder_chunk`) and updates.
@@ -81,8 +79,9 @@ impl TrainConfig {
         let l = &mut self.learner;
         match backend {
             crate::gpu::Backend::Cpu => {
-                if l.update_env_chunk == 0 && n * t > 1280 {
-                    l.update_env_chunk = 1280usize.div_ceil(t).max(1);
+                let chunk = crate::learner::cpu_update_env_chunk(t);
+                if l.update_env_chunk == 0 && n > chunk {
+                    l.update_env_chunk = chunk;
                 }
             }
             crate::gpu::Backend::Wgpu(ctx) => {

@@ -619,3 +619,33 @@ fn platformer_trains_and_eval_reports_table_1_metrics() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn cpu_update_chunk_follows_one_rule_of_the_rollout_length() {
+    // The learner's automatic chunk and the one the loop records in config.json are the same
+    // function of T: ⌈1280 / T⌉ envs per pass, and no chunking when the batch already fits.
+    for (t, chunk) in [
+        (20, 64),
+        (10, 128),
+        (5, 256),
+        (7, 183),
+        (1280, 1),
+        (2000, 1),
+    ] {
+        assert_eq!(gpucur::learner::cpu_update_env_chunk(t), chunk, "T = {t}");
+        let mut cfg = small(4096, t, 1);
+        cfg.resolve_chunks(&Backend::Cpu);
+        assert_eq!(cfg.learner.update_env_chunk, chunk, "4096 envs, T = {t}");
+        let mut cfg = small(chunk, t, 1);
+        cfg.resolve_chunks(&Backend::Cpu);
+        assert_eq!(
+            cfg.learner.update_env_chunk, 0,
+            "{chunk} envs, T = {t}: one pass"
+        );
+    }
+    // A chunk the user chose is kept.
+    let mut cfg = small(4096, 20, 1);
+    cfg.learner.update_env_chunk = 3;
+    cfg.resolve_chunks(&Backend::Cpu);
+    assert_eq!(cfg.learner.update_env_chunk, 3);
+}
