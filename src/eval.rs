@@ -58,6 +58,10 @@ pub struct EvalReport {
     pub distance_beyond_pct: Option<[f64; 3]>,
     /// Agent steps taken in all.
     pub agent_steps: u64,
+    /// Share of all agent steps taken with each action, in the env's action order (`action_names`).
+    pub action_freq: Vec<f64>,
+    /// The env's action names, in order.
+    pub action_names: Vec<String>,
 }
 
 fn mean_stderr(xs: &[f64]) -> (f64, f64) {
@@ -77,7 +81,10 @@ pub fn report(
     policy: String,
     env: &EnvConfig,
     steps: u64,
+    action_counts: &[u64],
+    action_names: &[String],
 ) -> EvalReport {
+    let total = action_counts.iter().sum::<u64>().max(1) as f64;
     let col = |f: &dyn Fn(&EpisodeSummary) -> f64| eps.iter().map(f).collect::<Vec<f64>>();
     let (success_rate, success_stderr) = mean_stderr(&col(&|e| e.success() as u8 as f64));
     let (return_mean, return_stderr) = mean_stderr(&col(&|e| e.episode_return as f64));
@@ -113,6 +120,8 @@ pub fn report(
         distance_stderr: dist_se,
         distance_beyond_pct: beyond,
         agent_steps: steps,
+        action_freq: action_counts.iter().map(|c| *c as f64 / total).collect(),
+        action_names: action_names.to_vec(),
     }
 }
 
@@ -132,6 +141,12 @@ pub fn evaluate(
     let envs = envs.clamp(1, episodes);
     let env = make_env(cfg, backend, envs)?;
     let num_actions = env.spec().num_actions;
+    let action_names: Vec<String> = env
+        .spec()
+        .action_names
+        .iter()
+        .map(|n| n.to_string())
+        .collect();
     let device = match policy {
         EvalPolicy::Learner { learner, .. } => {
             if learner.num_actions() != num_actions {
@@ -158,6 +173,8 @@ pub fn evaluate(
     };
     let mut steps = 0u64;
     let cap = 32u64;
+    // Per-action counts stay on burn's device and are read once at the end.
+    let mut hist = Tensor::<1, Int>::zeros([num_actions], (&device, DType::I32));
     while counted.iter().zip(&quota).any(|(c, q)| c.len() < *q) {
         let (actions, next_state) = match policy {
             EvalPolicy::Learner { learner, greedy } => {
@@ -189,6 +206,12 @@ pub fn evaluate(
                 )
             }
         };
+        hist = hist
+            + actions
+                .clone()
+                .one_hot::<2>(num_actions)
+                .sum_dim(0)
+                .squeeze_dim(0);
         let (_rew, term, trunc, next) = d.env_step(&actions)?;
         obs = next;
         state = next_state.map(|s| s.reset_where(crate::learner::episode_starts(term, trunc)));
@@ -203,5 +226,21 @@ pub fn evaluate(
         }
     }
     let all: Vec<EpisodeSummary> = counted.into_iter().flatten().collect();
-    Ok(report(&all, cfg.kind, label, cfg, steps * envs as u64))
+    let counts: Vec<u64> = hist
+        .into_data()
+        .convert::<i64>()
+        .try_into_vec::<i64>()
+        .map_err(|e| Error::Usage(format!("action counts: {e:?}")))?
+        .into_iter()
+        .map(|c| c as u64)
+        .collect();
+    Ok(report(
+        &all,
+        cfg.kind,
+        label,
+        cfg,
+        steps * envs as u64,
+        &counts,
+        &action_names,
+    ))
 }

@@ -362,6 +362,13 @@ fn eval(a: cli::EvalArgs, m: &ArgMatches) -> Result<()> {
         r.return_mean, r.return_stderr
     );
     println!("length (steps)   {:.1}", r.length_mean);
+    let freq: Vec<String> = r
+        .action_names
+        .iter()
+        .zip(&r.action_freq)
+        .map(|(n, f)| format!("{n} {f:.3}"))
+        .collect();
+    println!("actions          {}", freq.join(", "));
     if let Some(v) = r.rooms_visited_mean {
         println!("rooms visited    {v:.2}");
     }

@@ -140,6 +140,26 @@ fn short_cpu_run_writes_config_metrics_and_a_checkpoint_eval_loads() {
         r.length_mean
     );
     assert!(r.rooms_visited_mean.unwrap() >= 1.0);
+    // One frequency per action, in the env's order, over every step taken.
+    assert_eq!(
+        r.action_names,
+        ["NOOP", "MOVE_FORWARD", "TURN_RIGHT", "TURN_LEFT"]
+    );
+    assert_eq!(r.action_freq.len(), 4);
+    assert!(
+        (r.action_freq.iter().sum::<f64>() - 1.0).abs() < 1e-9,
+        "{:?}",
+        r.action_freq
+    );
+    let counts: Vec<f64> = r
+        .action_freq
+        .iter()
+        .map(|f| f * r.agent_steps as f64)
+        .collect();
+    assert!(
+        counts.iter().all(|c| (c - c.round()).abs() < 1e-6),
+        "{counts:?}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
