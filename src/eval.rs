@@ -228,8 +228,7 @@ pub fn evaluate(
     let all: Vec<EpisodeSummary> = counted.into_iter().flatten().collect();
     let counts: Vec<u64> = hist
         .into_data()
-        .convert::<i64>()
-        .try_into_vec::<i64>()
+        .try_into_vec_as::<i64>()
         .map_err(|e| Error::Usage(format!("action counts: {e:?}")))?
         .into_iter()
         .map(|c| c as u64)
