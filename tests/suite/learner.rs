@@ -1067,3 +1067,84 @@ fn forward_trains_encoder_option_decides_whether_l_f_reaches_the_icm_encoder() {
         }
     }
 }
+
+/// A contextual bandit run through `act` and `update`: the newest frame of every observation
+/// shows a bright square in one of four quadrants, the action naming that quadrant earns
+/// reward 1, and every step ends its episode. Returns the share of steps that took the
+/// rewarded action in the first and in the last `window` updates.
+fn bandit_hit_rates(policy: PolicyKind, updates: usize, window: usize) -> (f32, f32) {
+    let dev = flex();
+    let mut cfg = small_cfg(Curiosity::None, policy);
+    cfg.lr = 3e-3;
+    let mut l = Learner::new(cfg, 4, dev, 21).unwrap();
+    let (t_len, n) = (4, 32);
+    let mut rates = Vec::new();
+    for u in 0..updates {
+        let mut state = l.initial_state(n);
+        let mut b = RolloutBuilder::new(state.clone());
+        let mut hits = 0usize;
+        let frame = |t: usize| {
+            let mut bytes = noise_bytes(n, 7000 + (u * (t_len + 1) + t) as u32);
+            let mut target = Vec::with_capacity(n);
+            for e in 0..n {
+                let k = (gpucur::env::rng::rng_u32(
+                    gpucur::env::rng::rng_key(u as u32, e as u32, t as u32, 3),
+                    0,
+                ) % 4) as usize;
+                for byte in &mut bytes[e * OBS_BYTES..(e + 1) * OBS_BYTES] {
+                    *byte /= 4;
+                }
+                let (y0, x0) = ((k / 2) * 21 + 5, (k % 2) * 21 + 5);
+                for y in y0..y0 + 10 {
+                    for x in x0..x0 + 10 {
+                        bytes[e * OBS_BYTES + 3 * 1764 + y * 42 + x] = 255;
+                    }
+                }
+                target.push(k as i64);
+            }
+            (bytes, target)
+        };
+        for t in 0..t_len {
+            let (bytes, target) = frame(t);
+            let obs = l.obs_from_bytes(&bytes, n).unwrap();
+            let out = l.act(obs.clone(), state, (u * 100 + t) as u64).unwrap();
+            let a = ints(out.actions.clone());
+            let r: Vec<f32> = a
+                .iter()
+                .zip(&target)
+                .map(|(a, k)| if a == k { 1.0 } else { 0.0 })
+                .collect();
+            hits += r.iter().filter(|x| **x > 0.0).count();
+            let dev = l.device().clone();
+            let ones: Tensor<1, Int> =
+                Tensor::from_data(TensorData::new(vec![1i32; n], [n]), (&dev, DType::I32));
+            let zeros: Tensor<1, Int> =
+                Tensor::from_data(TensorData::new(vec![0i32; n], [n]), (&dev, DType::I32));
+            b.push(
+                obs,
+                out.actions,
+                Tensor::from_data(TensorData::new(r, [n]), &dev),
+                ones.clone(),
+                zeros.clone(),
+            );
+            state = out.state.reset_where(episode_starts(ones, zeros));
+        }
+        let last = l.obs_from_bytes(&frame(t_len).0, n).unwrap();
+        l.update(&b.finish(last).unwrap()).unwrap();
+        rates.push(hits as f32 / (t_len * n) as f32);
+    }
+    let mean = |s: &[f32]| s.iter().sum::<f32>() / s.len() as f32;
+    (mean(&rates[..window]), mean(&rates[updates - window..]))
+}
+
+#[test]
+fn policy_gradient_learns_a_contextual_bandit() {
+    for policy in [PolicyKind::Ff, PolicyKind::Lstm] {
+        let (first, last) = bandit_hit_rates(policy, 150, 20);
+        eprintln!("{policy:?}: rewarded action taken {first:.3} → {last:.3}");
+        assert!(
+            last > 0.6 && last > first + 0.25,
+            "{policy:?}: the rewarded action's share went {first:.3} → {last:.3}"
+        );
+    }
+}
