@@ -252,6 +252,18 @@ pub struct LearnerArgs {
     /// Envs per forward/backward pass of an update; 0: all at once (bounds memory) [0].
     #[arg(long)]
     pub update_env_chunk: Option<usize>,
+    /// Channels of every encoder convolution (features = 9 × channels) [32, the paper's].
+    #[arg(long)]
+    pub channels: Option<usize>,
+    /// LSTM state size of the recurrent policy [256].
+    #[arg(long)]
+    pub lstm_hidden: Option<usize>,
+    /// Hidden layer of the feed-forward policy [256].
+    #[arg(long)]
+    pub ff_hidden: Option<usize>,
+    /// Hidden layer of the ICM's inverse and forward models [256].
+    #[arg(long)]
+    pub icm_hidden: Option<usize>,
 }
 
 #[derive(Debug, Args)]

@@ -90,6 +90,10 @@ fn learner_config(a: &cli::LearnerArgs, env: EnvKind) -> Result<gpucur::algo::Le
         encoder_chunk,
         update_env_chunk
     );
+    macro_rules! set_model {
+        ($($f:ident),*) => { $( if let Some(v) = a.$f { c.model.$f = v; } )* };
+    }
+    set_model!(channels, lstm_hidden, ff_hidden, icm_hidden);
     if let Some(rc) = &a.reward_clip {
         c.reward_clip = match rc.as_str() {
             "off" | "none" => None,
@@ -149,6 +153,10 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
             "noise_scale",
             "encoder_chunk",
             "update_env_chunk",
+            "channels",
+            "lstm_hidden",
+            "ff_hidden",
+            "icm_hidden",
             "envs",
             "rollout",
             "seed",

@@ -336,6 +336,10 @@ fn cli_rejects_bad_input_with_clear_messages() {
             ],
             "/no/such.map",
         ),
+        (
+            &["train", "--channels", "0", "--backend", "cpu", "--out", out],
+            "model.channels must be at least 1",
+        ),
         (&["train", "--resume", "/no/such/run"], "/no/such/run"),
         (
             &["train", "--resume", out, "--lr", "0.1"],
