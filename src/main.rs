@@ -50,6 +50,16 @@ fn given(m: &ArgMatches, ids: &[&str]) -> Vec<String> {
         .collect()
 }
 
+/// The ids of every learner flag (all of them are fixed for a resumed run), read from clap's
+/// own definition of [`cli::LearnerArgs`] so that a new flag cannot be forgotten here.
+fn learner_ids() -> Vec<String> {
+    use clap::Args;
+    cli::LearnerArgs::augment_args(clap::Command::new("learner"))
+        .get_arguments()
+        .map(|a| a.get_id().to_string())
+        .collect()
+}
+
 const ENV_IDS: &[&str] = &[
     "env",
     "task",
@@ -128,42 +138,10 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
     }
     let steps = gpucur::bench::parse_count(&a.steps).context("--steps")?;
     let (mut t, mut dir) = if let Some(resume) = &a.resume {
+        let learner = learner_ids();
         let mut ids: Vec<&str> = ENV_IDS.to_vec();
-        ids.extend([
-            "preset",
-            "curiosity",
-            "policy",
-            "lr",
-            "adam_beta1",
-            "adam_beta2",
-            "adam_eps",
-            "gamma",
-            "gae_lambda",
-            "entropy_coef",
-            "value_coef",
-            "policy_weight",
-            "icm_scale",
-            "beta",
-            "eta",
-            "loss_scale",
-            "grad_clip",
-            "reward_clip",
-            "forward_trains_encoder",
-            "noise_loc",
-            "noise_scale",
-            "encoder_chunk",
-            "update_env_chunk",
-            "channels",
-            "lstm_hidden",
-            "ff_hidden",
-            "icm_hidden",
-            "envs",
-            "rollout",
-            "seed",
-            "out",
-            "init",
-            "init_parts",
-        ]);
+        ids.extend(learner.iter().map(String::as_str));
+        ids.extend(["envs", "rollout", "seed", "out", "init", "init_parts"]);
         let bad = given(m, &ids);
         if !bad.is_empty() {
             bail!(
