@@ -60,7 +60,7 @@ pub struct BenchLearnArgs {
     /// Curiosity: icm, pixels, none, noise-uniform, noise-gaussian, noise-laplace.
     #[arg(long, value_enum, default_value_t = gpucur::algo::Curiosity::Icm)]
     pub curiosity: gpucur::algo::Curiosity,
-    /// Hyper-parameter preset: reference or paper (timing does not depend on it).
+    /// Hyper-parameter preset: reference, paper or fast (fast times PPO's update).
     #[arg(long, value_enum, default_value_t = gpucur::algo::Preset::Reference)]
     pub preset: gpucur::algo::Preset,
     /// Comma-separated env counts N, e.g. 16,64,256.
@@ -183,15 +183,56 @@ pub struct RenderArgs {
 /// Learner hyper-parameters; each overrides the preset's value when given.
 #[derive(Debug, Clone, Args)]
 pub struct LearnerArgs {
-    /// Settings to start from: reference (the reference code) or paper (the paper's text).
-    #[arg(long, value_enum, default_value_t = gpucur::algo::Preset::Reference)]
+    /// Settings to start from: fast (the recommended recipe: PPO, normalised non-episodic
+    /// curiosity, feed-forward policy), reference (the reference code's A3C) or paper (the
+    /// paper's text).
+    #[arg(long, value_enum, default_value_t = gpucur::algo::Preset::Fast)]
     pub preset: gpucur::algo::Preset,
     /// Intrinsic reward: icm, pixels, none, noise-uniform, noise-gaussian, noise-laplace.
     #[arg(long, value_enum, default_value_t = gpucur::algo::Curiosity::Icm)]
     pub curiosity: gpucur::algo::Curiosity,
-    /// Policy network: lstm (the paper's) or ff (encoder → Linear 256 ELU).
-    #[arg(long, value_enum, default_value_t = gpucur::model::policy::PolicyKind::Lstm)]
-    pub policy: gpucur::model::policy::PolicyKind,
+    /// Policy network: lstm (the paper's) or ff (encoder → Linear 256 ELU) [fast: ff;
+    /// reference, paper: lstm].
+    #[arg(long, value_enum)]
+    pub policy: Option<gpucur::model::policy::PolicyKind>,
+    /// Update rule: a2c (one step per rollout) or ppo [fast: ppo; reference, paper: a2c].
+    #[arg(long, value_enum)]
+    pub algo: Option<gpucur::algo::Algo>,
+    /// PPO: passes over each rollout [4].
+    #[arg(long)]
+    pub epochs: Option<usize>,
+    /// PPO: minibatches per epoch, each a set of whole env sequences (at most --envs) [4].
+    #[arg(long)]
+    pub minibatches: Option<usize>,
+    /// PPO: clip ε of the probability ratio [fast 0.1, else 0.2].
+    #[arg(long, allow_negative_numbers = true)]
+    pub clip_coef: Option<f32>,
+    /// PPO: clip the value loss around the rollout's values: true or false [false].
+    #[arg(long)]
+    pub clip_vloss: Option<bool>,
+    /// PPO: standardise advantages per minibatch: true or false [fast true, else false].
+    #[arg(long)]
+    pub norm_adv: Option<bool>,
+    /// Anneal the learning rate linearly to 0 over the run: true or false [false].
+    #[arg(long)]
+    pub anneal_lr: Option<bool>,
+    /// Divide intrinsic rewards by the running std of their discounted sum: true or false
+    /// [fast true, else false].
+    #[arg(long)]
+    pub int_reward_norm: Option<bool>,
+    /// Weight of the extrinsic reward (one value head) or advantage (two) [fast 2, else 1].
+    #[arg(long, allow_negative_numbers = true)]
+    pub ext_coef: Option<f32>,
+    /// Weight of the intrinsic reward (one value head) or advantage (two) [1].
+    #[arg(long, allow_negative_numbers = true)]
+    pub int_coef: Option<f32>,
+    /// The intrinsic return stops at episode ends (one value head): true; or false for a
+    /// non-episodic intrinsic return on its own value head [fast false, else true].
+    #[arg(long)]
+    pub int_episodic: Option<bool>,
+    /// Discount of the non-episodic intrinsic return [0.99].
+    #[arg(long, allow_negative_numbers = true)]
+    pub gamma_int: Option<f32>,
     /// Adam learning rate [preset: 1e-4 reference, 1e-3 paper].
     #[arg(long, allow_negative_numbers = true)]
     pub lr: Option<f64>,
@@ -278,9 +319,9 @@ pub struct TrainArgs {
     /// Agent steps in all, summed over envs: 20M, 1.5M, 500k, 4096 [20M].
     #[arg(long, default_value = "20M")]
     pub steps: String,
-    /// Steps per env between updates, T [20].
-    #[arg(long, default_value_t = 20)]
-    pub rollout: usize,
+    /// Steps per env between updates, T [the preset's: 20 reference and paper, 128 fast].
+    #[arg(long)]
+    pub rollout: Option<usize>,
     /// Seed of spawns, weights and action sampling [0].
     #[arg(long, default_value_t = 0)]
     pub seed: u32,
@@ -354,9 +395,9 @@ pub struct BenchTrainArgs {
     /// Comma-separated env counts.
     #[arg(long, default_value = "64,1024,4096")]
     pub envs: String,
-    /// Steps per env between updates, T.
-    #[arg(long, default_value_t = 20)]
-    pub rollout: usize,
+    /// Steps per env between updates, T [the preset's: 20 reference and paper, 128 fast].
+    #[arg(long)]
+    pub rollout: Option<usize>,
     /// Timed updates per row (after one untimed).
     #[arg(long, default_value_t = 3)]
     pub updates: u64,

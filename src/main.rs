@@ -75,7 +75,6 @@ const ENV_IDS: &[&str] = &[
 
 fn learner_config(a: &cli::LearnerArgs, env: EnvKind) -> Result<gpucur::algo::LearnerConfig> {
     let mut c = gpucur::algo::LearnerConfig::preset_with(a.preset, env, a.curiosity);
-    c.policy = a.policy;
     macro_rules! set {
         ($($f:ident),*) => { $( if let Some(v) = a.$f { c.$f = v; } )* };
     }
@@ -98,7 +97,20 @@ fn learner_config(a: &cli::LearnerArgs, env: EnvKind) -> Result<gpucur::algo::Le
         noise_loc,
         noise_scale,
         encoder_chunk,
-        update_env_chunk
+        update_env_chunk,
+        policy,
+        algo,
+        epochs,
+        minibatches,
+        clip_coef,
+        clip_vloss,
+        norm_adv,
+        anneal_lr,
+        int_reward_norm,
+        ext_coef,
+        int_coef,
+        int_episodic,
+        gamma_int
     );
     macro_rules! set_model {
         ($($f:ident),*) => { $( if let Some(v) = a.$f { c.model.$f = v; } )* };
@@ -182,7 +194,7 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
             env,
             num_envs,
             total_steps: steps,
-            rollout: a.rollout,
+            rollout: a.rollout.unwrap_or(a.learner.preset.rollout()),
             seed: a.seed,
             backend: a.backend,
             preset: a.learner.preset,
@@ -395,7 +407,7 @@ fn bench_train(a: cli::BenchTrainArgs) -> Result<()> {
             env: env.clone(),
             num_envs: n,
             total_steps: u64::MAX / 2,
-            rollout: a.rollout,
+            rollout: a.rollout.unwrap_or(a.learner.preset.rollout()),
             seed: 0,
             backend: a.backend,
             preset: a.learner.preset,

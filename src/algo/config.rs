@@ -56,6 +56,28 @@ impl std::fmt::Display for Curiosity {
     }
 }
 
+/// The update rule.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    /// Synchronous A2C: one gradient step per rollout (the paper's A3C, made synchronous).
+    A2c,
+    /// PPO: `epochs` passes over each rollout in `minibatches` minibatches of whole env
+    /// sequences, clipped surrogate (large-scale-curiosity, CleanRL).
+    Ppo,
+}
+
+impl std::fmt::Display for Algo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Algo::A2c => "a2c",
+            Algo::Ppo => "ppo",
+        })
+    }
+}
+
 /// A named set of defaults.
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
@@ -66,6 +88,21 @@ pub enum Preset {
     Reference,
     /// The paper's text: lr 1e-3, policy term weighted by λ = 0.1, ICM loss unscaled.
     Paper,
+    /// The recommended recipe: PPO, intrinsic rewards divided by the running std of their
+    /// discounted sum, a non-episodic intrinsic return on its own value head, feed-forward
+    /// policy, rollouts of 128 steps (see [`LearnerConfig::preset`]).
+    Fast,
+}
+
+impl Preset {
+    /// Steps per env between updates that the preset is tuned for (`--rollout`'s default):
+    /// 20 for `reference` and `paper` (the reference code's), 128 for `fast`.
+    pub fn rollout(self) -> usize {
+        match self {
+            Preset::Reference | Preset::Paper => 20,
+            Preset::Fast => 128,
+        }
+    }
 }
 
 impl std::fmt::Display for Preset {
@@ -73,6 +110,7 @@ impl std::fmt::Display for Preset {
         f.write_str(match self {
             Preset::Reference => "reference",
             Preset::Paper => "paper",
+            Preset::Fast => "fast",
         })
     }
 }
@@ -90,7 +128,15 @@ impl std::fmt::Display for Preset {
 /// ```
 ///
 /// (ICM-pixels: `icm_scale · L_F` with `L_F` the per-pixel mean; no curiosity network: no ICM
-/// term.) The reference code's `loss × 20` ("batch size 20") is `loss_scale`.
+/// term.) The reference code's `loss × 20` ("batch size 20") is `loss_scale`. With `algo = ppo`
+/// `L_pi` is the clipped surrogate and every mean is over one minibatch (see
+/// [`crate::algo::ppo`]).
+///
+/// Rewards (see [`crate::algo::rewards`]): `r̃_i = r_i / std(discounted r_i)` with
+/// `int_reward_norm`, else `r_i`. With one value head (`int_episodic`, the default) the return is
+/// of `clip(ext_coef · r_e + int_coef · r̃_i)`; with two (`int_episodic = false`) each reward has
+/// its own return and value head, `r_e` is clipped alone, the intrinsic return ignores episode
+/// ends and is discounted by `gamma_int`, and `A = ext_coef · A_e + int_coef · A_i`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LearnerConfig {
@@ -142,6 +188,34 @@ pub struct LearnerConfig {
     pub bootstrap_truncated: bool,
     /// Layer sizes [the paper's].
     pub model: ModelConfig,
+    /// Update rule: `a2c` or `ppo` [a2c; fast: ppo].
+    pub algo: Algo,
+    /// PPO: passes over each rollout [4].
+    pub epochs: usize,
+    /// PPO: minibatches per epoch, each a set of whole env sequences (with their LSTM start
+    /// states), so at most the number of envs [4].
+    pub minibatches: usize,
+    /// PPO: clip ε of the probability ratio [0.2; fast: 0.1].
+    pub clip_coef: f32,
+    /// PPO: clip the value loss around the rollout's values with the same ε [false].
+    pub clip_vloss: bool,
+    /// PPO: standardise the advantages within each minibatch [false; fast: true].
+    pub norm_adv: bool,
+    /// Anneal the learning rate linearly to 0 over the run's updates [false].
+    pub anneal_lr: bool,
+    /// Divide intrinsic rewards by the running std of their discounted sum (RND,
+    /// large-scale-curiosity) [false; fast: true].
+    pub int_reward_norm: bool,
+    /// Weight of the extrinsic reward (one head) or advantage (two heads) [1; fast: 2].
+    pub ext_coef: f32,
+    /// Weight of the intrinsic reward (one head) or advantage (two heads) [1].
+    pub int_coef: f32,
+    /// The intrinsic return stops at episode ends, and shares the extrinsic value head. `false`:
+    /// a second value head for a non-episodic intrinsic return [true; fast: false].
+    pub int_episodic: bool,
+    /// Discount of the intrinsic return (and of its normaliser's running sum) when it is
+    /// non-episodic [0.99].
+    pub gamma_int: f32,
     /// Frames per convolution call in the encoders; 0: all at once [0].
     pub encoder_chunk: usize,
     /// Envs per forward/backward pass of an update (gradients are accumulated, the result is
@@ -166,8 +240,9 @@ impl LearnerConfig {
         let (lr, policy_weight, icm_scale) = match preset {
             Preset::Reference => (1e-4, 1.0, 10.0),
             Preset::Paper => (1e-3, 0.1, 1.0),
+            Preset::Fast => (3e-4, 1.0, 1.0),
         };
-        LearnerConfig {
+        let base = LearnerConfig {
             policy: PolicyKind::Lstm,
             curiosity: Curiosity::Icm,
             noise_loc: 0.0,
@@ -192,6 +267,34 @@ impl LearnerConfig {
             model: ModelConfig::default(),
             encoder_chunk: 0,
             update_env_chunk: 0,
+            algo: Algo::A2c,
+            epochs: 4,
+            minibatches: 4,
+            clip_coef: 0.2,
+            clip_vloss: false,
+            norm_adv: false,
+            anneal_lr: false,
+            int_reward_norm: false,
+            ext_coef: 1.0,
+            int_coef: 1.0,
+            int_episodic: true,
+            gamma_int: 0.99,
+        };
+        match preset {
+            Preset::Reference | Preset::Paper => base,
+            Preset::Fast => LearnerConfig {
+                policy: PolicyKind::Ff,
+                algo: Algo::Ppo,
+                clip_coef: 0.1,
+                norm_adv: true,
+                int_reward_norm: true,
+                ext_coef: 2.0,
+                int_episodic: false,
+                loss_scale: 1.0,
+                grad_clip: 0.5,
+                gae_lambda: 0.95,
+                ..base
+            },
         }
     }
 
@@ -206,6 +309,8 @@ impl LearnerConfig {
             cfg.icm_scale = match preset {
                 Preset::Reference => 40.0,
                 Preset::Paper => 4.0,
+                // PPO: the ICM-pixels model has its own Adam, so only the clip sees the scale.
+                Preset::Fast => 1.0,
             };
         }
         cfg
@@ -240,6 +345,10 @@ impl LearnerConfig {
             ("eta", self.eta as f64),
             ("loss_scale", self.loss_scale as f64),
             ("grad_clip", self.grad_clip as f64),
+            ("clip_coef", self.clip_coef as f64),
+            ("ext_coef", self.ext_coef as f64),
+            ("int_coef", self.int_coef as f64),
+            ("gamma_int", self.gamma_int as f64),
         ];
         for (name, v) in f {
             finite(name, v)?;
@@ -262,6 +371,7 @@ impl LearnerConfig {
             ("gamma", self.gamma),
             ("gae_lambda", self.gae_lambda),
             ("beta", self.beta),
+            ("gamma_int", self.gamma_int),
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return bad(format!("{name} must be in [0, 1], got {v}"));
@@ -274,6 +384,8 @@ impl LearnerConfig {
             ("icm_scale", self.icm_scale),
             ("eta", self.eta),
             ("grad_clip", self.grad_clip),
+            ("ext_coef", self.ext_coef),
+            ("int_coef", self.int_coef),
         ] {
             if v < 0.0 {
                 return bad(format!("{name} must be >= 0, got {v}"));
@@ -293,6 +405,31 @@ impl LearnerConfig {
         {
             return bad(format!(
                 "reward_clip must be a positive number (or null for no clipping), got {c}"
+            ));
+        }
+        if self.algo == Algo::Ppo {
+            if self.epochs == 0 {
+                return bad("epochs must be at least 1 for ppo, got 0".into());
+            }
+            if self.minibatches == 0 {
+                return bad("minibatches must be at least 1 for ppo, got 0".into());
+            }
+            if !(self.clip_coef > 0.0) {
+                return bad(format!(
+                    "clip_coef must be > 0 for ppo, got {}",
+                    self.clip_coef
+                ));
+            }
+        } else if self.norm_adv || self.clip_vloss {
+            return bad(format!(
+                "{} applies to ppo only (algo is {}): per-minibatch advantages and the \
+                 clipped value loss have no meaning for one A2C step",
+                if self.norm_adv {
+                    "norm_adv"
+                } else {
+                    "clip_vloss"
+                },
+                self.algo
             ));
         }
         let m = &self.model;
@@ -341,7 +478,7 @@ mod tests {
 
     #[test]
     fn presets_validate() {
-        for p in [Preset::Reference, Preset::Paper] {
+        for p in [Preset::Reference, Preset::Paper, Preset::Fast] {
             for e in [EnvKind::Maze, EnvKind::Platformer] {
                 for c in [
                     Curiosity::Icm,

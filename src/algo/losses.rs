@@ -1,4 +1,4 @@
-//! A2C and ICM loss terms, each as a *sum* over the rows it is given (so that an update split
+//! A2C, PPO and ICM loss terms, each as a *sum* over the rows it is given (so that an update split
 //! into env chunks adds them up exactly); the learner divides by the batch's counts.
 
 use burn::tensor::activation::log_softmax;
@@ -76,4 +76,73 @@ pub fn pixel_error(pred: Tensor<4>, target: Tensor<4>) -> Tensor<1> {
         .sum_dim(1)
         .reshape([b])
         .mul_scalar(0.5 / (c * h * w) as f32)
+}
+
+/// `Σ ½ (R_t − V_t)²` over `[B]` rows; with `clip = Some((old, ε))` PPO's clipped form,
+/// `Σ ½ max((R − V)², (R − V_clip)²)` with `V_clip = old + clamp(V − old, −ε, ε)`.
+pub fn value_sum(
+    values: Tensor<1>,
+    returns: Tensor<1>,
+    clip: Option<(Tensor<1>, f32)>,
+) -> Tensor<1> {
+    let plain = (returns.clone() - values.clone()).square();
+    let sq = match clip {
+        None => plain,
+        Some((old, eps)) => {
+            let clipped = old.clone() + (values - old).clamp(-eps, eps);
+            plain.max_pair((returns - clipped).square())
+        }
+    };
+    total_sum(sq).mul_scalar(0.5)
+}
+
+/// Sums over a minibatch of PPO rows.
+#[derive(Debug, Clone)]
+pub struct PpoSums {
+    /// `Σ max(−A · ρ, −A · clamp(ρ, 1 − ε, 1 + ε))` with `ρ = π(a) / π_old(a)`.
+    pub policy: Tensor<1>,
+    /// `Σ H(π(·|s_t))`.
+    pub entropy: Tensor<1>,
+    /// `Σ ((ρ − 1) − log ρ)`, the low-variance KL(π_old ‖ π) estimate (detached).
+    pub approx_kl: Tensor<1>,
+    /// Rows with `|ρ − 1| > ε` (detached).
+    pub clipped: Tensor<1>,
+}
+
+/// PPO's clipped surrogate for logits `[B, A]`, actions `[B]`, the rollout policy's
+/// log-probabilities of those actions `[B]` and advantages `[B]` (the last two without
+/// gradient).
+pub fn ppo_sums(
+    logits: Tensor<2>,
+    actions: Tensor<1, Int>,
+    old_logp: Tensor<1>,
+    advantages: Tensor<1>,
+    clip: f32,
+) -> PpoSums {
+    let b = advantages.dims()[0];
+    let logp = log_softmax(logits, 1);
+    let logp_a = logp.clone().gather(1, actions.reshape([b, 1])).reshape([b]);
+    let log_ratio = logp_a - old_logp;
+    let ratio = log_ratio.clone().exp();
+    let unclipped = advantages.clone().neg() * ratio.clone();
+    let clipped = advantages.neg() * ratio.clone().clamp(1.0 - clip, 1.0 + clip);
+    let policy = total_sum(unclipped.max_pair(clipped));
+    let entropy = total_sum(logp.clone().exp() * logp).neg();
+    let ratio_d = ratio.detach();
+    let approx_kl = total_sum(ratio_d.clone().sub_scalar(1.0) - log_ratio.detach());
+    let clipped = total_sum(ratio_d.sub_scalar(1.0).abs().greater_elem(clip).float());
+    PpoSums {
+        policy,
+        entropy,
+        approx_kl,
+        clipped,
+    }
+}
+
+/// `[B]` log-probabilities of `actions` `[B]` under logits `[B, A]`.
+pub fn log_prob(logits: Tensor<2>, actions: Tensor<1, Int>) -> Tensor<1> {
+    let b = actions.dims()[0];
+    log_softmax(logits, 1)
+        .gather(1, actions.reshape([b, 1]))
+        .reshape([b])
 }

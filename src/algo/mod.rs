@@ -1,11 +1,17 @@
-//! The learning rules: configuration and presets ([`config`]), returns and advantages
-//! ([`returns`]), A2C and ICM losses ([`losses`]), random-noise rewards ([`noise`]), and the
-//! optimiser with per-module global-norm clipping ([`adam`]).
+//! The learning rules: configuration and presets ([`config`]); the two update rules, each in
+//! its own file ([`a2c`], [`ppo`]); the reward and advantage pass they share ([`rewards`]:
+//! intrinsic rewards, their normaliser [`reward_norm`], returns and advantages [`returns`]);
+//! loss terms ([`losses`]); random-noise rewards ([`noise`]); and the optimiser with per-module
+//! global-norm clipping ([`adam`]).
 
+pub mod a2c;
 pub mod adam;
 pub mod config;
 pub mod losses;
 pub mod noise;
+pub mod ppo;
 pub mod returns;
+pub mod reward_norm;
+pub mod rewards;
 
-pub use config::{Curiosity, LearnerConfig, Preset};
+pub use config::{Algo, Curiosity, LearnerConfig, Preset};

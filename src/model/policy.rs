@@ -120,6 +120,9 @@ pub struct ActorCritic {
     pub value: Linear,
     /// Policy logits (`hidden → A`).
     pub logits: Linear,
+    /// Value head of the non-episodic intrinsic return (`hidden → 1`), when the learner keeps
+    /// two returns (`int_episodic = false`).
+    pub value_int: Option<Linear>,
 }
 
 /// Outputs of the policy for a batch of observations.
@@ -127,13 +130,22 @@ pub struct ActorCritic {
 pub struct PolicyOut {
     /// `[B, A]` unnormalised log-probabilities.
     pub logits: Tensor<2>,
-    /// `[B]` state values.
+    /// `[B]` state values (of the extrinsic return, when there are two heads).
     pub value: Tensor<1>,
+    /// `[B]` values of the intrinsic return (two-head policies only).
+    pub value_int: Option<Tensor<1>>,
 }
 
 impl ActorCritic {
-    /// A freshly initialised network for `num_actions` actions.
-    pub fn new(kind: PolicyKind, cfg: &ModelConfig, num_actions: usize, init: &mut Init) -> Self {
+    /// A freshly initialised network for `num_actions` actions, with a second value head when
+    /// `two_values` (drawn after every other weight, so the rest match a one-head network).
+    pub fn new(
+        kind: PolicyKind,
+        cfg: &ModelConfig,
+        num_actions: usize,
+        two_values: bool,
+        init: &mut Init,
+    ) -> Self {
         let encoder = Encoder::new(cfg, init);
         let f = cfg.features();
         let (lstm, fc, hidden) = match kind {
@@ -149,12 +161,14 @@ impl ActorCritic {
         };
         let value = init.linear(hidden, 1, 1.0);
         let logits = init.linear(hidden, num_actions, 0.01);
+        let value_int = two_values.then(|| init.linear(hidden, 1, 1.0));
         ActorCritic {
             encoder,
             lstm,
             fc,
             value,
             logits,
+            value_int,
         }
     }
 
@@ -162,6 +176,10 @@ impl ActorCritic {
         let b = h.dims()[0];
         PolicyOut {
             logits: self.logits.forward(h.clone()),
+            value_int: self
+                .value_int
+                .as_ref()
+                .map(|v| v.forward(h.clone()).reshape([b])),
             value: self.value.forward(h).reshape([b]),
         }
     }

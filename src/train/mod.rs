@@ -46,6 +46,10 @@ pub const METRIC_NAMES: &[&str] = &[
     "losses/grad_norm_policy",
     "losses/grad_norm_icm",
     "losses/value_mean",
+    "losses/approx_kl",
+    "losses/clipfrac",
+    "charts/int_reward_std",
+    "charts/learning_rate",
 ];
 
 fn mean(xs: impl Iterator<Item = f64>) -> Option<f64> {
@@ -101,6 +105,10 @@ pub fn metrics_row(r: &UpdateReport, time: f64, sps: f64, kind: EnvKind) -> serd
         "losses/grad_norm_policy": s.grad_norm_policy,
         "losses/grad_norm_icm": s.grad_norm_icm,
         "losses/value_mean": s.value_mean,
+        "losses/approx_kl": s.approx_kl,
+        "losses/clipfrac": s.clip_frac,
+        "charts/int_reward_std": s.int_reward_std,
+        "charts/learning_rate": r.learning_rate,
     })
 }
 

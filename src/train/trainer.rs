@@ -59,6 +59,8 @@ pub struct UpdateReport {
     pub progress: Progress,
     /// Time split of this update.
     pub timing: Timing,
+    /// The learning rate this update used (after annealing).
+    pub learning_rate: f64,
 }
 
 /// Steps a batch of envs with actions that live on burn's device and hands back everything
@@ -299,6 +301,12 @@ impl Trainer {
             self.state = out.state.reset_where(starts);
         }
         let rollout = rb.finish(self.obs.clone())?;
+        if self.cfg.learner.anneal_lr {
+            let total = self.cfg.total_updates().max(1);
+            self.learner
+                .set_lr_frac(1.0 - self.progress.update as f64 / total as f64);
+        }
+        let learning_rate = self.learner.current_lr();
         let t0 = Instant::now();
         let stats = self.learner.update(&rollout)?;
         timing.update = t0.elapsed().as_secs_f64();
@@ -319,6 +327,7 @@ impl Trainer {
             finished,
             progress: self.progress.clone(),
             timing,
+            learning_rate,
         })
     }
 

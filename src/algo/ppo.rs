@@ -1,0 +1,369 @@
+//! PPO (+ curiosity), as large-scale-curiosity and CleanRL do it.
+//!
+//! 1. **The rollout pass** (no gradient), chunk by chunk over the envs: the policy as it acted
+//!    gives the values (both heads) and the log-probabilities of the actions taken; the
+//!    curiosity network as it is before this update gives the intrinsic rewards. Then the
+//!    normaliser takes in this rollout's intrinsic returns and divides the rewards by its std,
+//!    and [`crate::algo::rewards::targets`] gives the advantages and λ-return value targets.
+//! 2. **`epochs` passes**, each over `minibatches` minibatches of whole env sequences (every
+//!    transition once per epoch, [`env_minibatches`]; an LSTM policy replays each sequence
+//!    from its rollout start state). For each minibatch: advantages standardised within it
+//!    (`norm_adv`), the clipped surrogate, the (optionally clipped) value loss, the entropy
+//!    bonus, and the curiosity losses on the same transitions; each module's gradient is
+//!    clipped to its global norm and each Adam takes a step.
+//!
+//! Everything stays on the device; the update's statistics are read back once at the end. A
+//! non-finite loss restores the weights, optimiser and normaliser state from before the update.
+
+use burn::tensor::{DType, Int, Tensor, TensorData};
+
+use crate::algo::a2c::{check_finite, env_chunk, slice_state};
+use crate::algo::adam::Grads;
+use crate::algo::losses::{log_prob, ppo_sums, value_sum};
+use crate::algo::rewards::{
+    CuriosityNet, Episodes, Sums, Targets, ValueTarget, col, curiosity, observe_intrinsic, targets,
+};
+use crate::env::rng::{rng_key, rng_u32};
+use crate::error::Result;
+use crate::learner::{Learner, Rollout, UpdateStats};
+use crate::model::obs::{OBS_WORDS, unpack};
+use crate::model::policy::PolicyState;
+use crate::model::total_sum;
+
+/// The env indices of each minibatch of epoch `epoch` of update `update`: a permutation of
+/// `0 .. n` drawn from `seed` (the learner's), cut into `m` runs whose sizes differ by at most
+/// one. Every env (so every transition of its sequence) is in exactly one minibatch.
+pub fn env_minibatches(
+    seed: u64,
+    update: u64,
+    epoch: usize,
+    n: usize,
+    m: usize,
+) -> Vec<Vec<usize>> {
+    let m = m.clamp(1, n.max(1));
+    let key = rng_key(
+        seed as u32 ^ 0x7070_6f21,
+        (seed >> 32) as u32,
+        update as u32,
+        (epoch as u32) ^ (((update >> 32) as u32) << 16),
+    );
+    let mut perm: Vec<usize> = (0..n).collect();
+    for i in (1..n).rev() {
+        let j = (rng_u32(key, i as u32) as u64 * (i as u64 + 1) >> 32) as usize;
+        perm.swap(i, j);
+    }
+    let (base, extra) = (n / m, n % m);
+    let mut out = Vec::with_capacity(m);
+    let mut at = 0;
+    for k in 0..m {
+        let len = base + usize::from(k < extra);
+        out.push(perm[at..at + len].to_vec());
+        at += len;
+    }
+    out
+}
+
+/// What the rollout pass leaves for the minibatch passes, `[T, N]` each.
+struct Pass {
+    old_logp: Tensor<2>,
+    values: Tensor<2>,
+    values_int: Option<Tensor<2>>,
+    targets: Targets,
+}
+
+/// One PPO update of `l` on `r` (the caller, [`Learner::update`], counts it).
+pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
+    let (t_len, n) = l.check_rollout(r)?;
+    let cfg = l.cfg.clone();
+    let dev = l.device.clone();
+    let ep = Episodes::new(&cfg, r, l.seed, l.updates);
+    let chunk = env_chunk(l, n, t_len);
+    let before = (
+        l.policy.clone(),
+        l.icm.clone(),
+        l.pixels.clone(),
+        l.adam_policy.clone(),
+        l.adam_icm.clone(),
+        l.norm.clone(),
+    );
+    let mut sums = Sums::default();
+
+    // 1. The rollout pass.
+    let (pass, raw_sum) = rollout_pass(l, r, &ep, chunk, t_len, n)?;
+
+    // 2. Epochs of minibatches.
+    let mut norms_p = Vec::new();
+    let mut norms_i = Vec::new();
+    let lr = l.current_lr();
+    let idx_tensor = |v: &[usize]| {
+        Tensor::<1, Int>::from_data(
+            TensorData::new(v.iter().map(|&e| e as i32).collect::<Vec<i32>>(), [v.len()]),
+            (&dev, DType::I32),
+        )
+    };
+    for epoch in 0..cfg.epochs {
+        for mb in env_minibatches(l.seed, l.updates, epoch, n, cfg.minibatches) {
+            let m = mb.len();
+            let pick = |x: &Tensor<2>| x.clone().select(1, idx_tensor(&mb));
+            let mut adv = pick(&pass.targets.advantages);
+            if cfg.norm_adv {
+                let count = (t_len * m) as f32;
+                let mean = total_sum(adv.clone()).div_scalar(count);
+                let centred = adv - mean.reshape([1, 1]);
+                let var = total_sum(centred.clone().square()).div_scalar((count - 1.0).max(1.0));
+                adv = centred / var.sqrt().add_scalar(1e-8).reshape([1, 1]);
+            }
+            let mask_mb = pick(&ep.in_episode);
+            let inv_count = total_sum(mask_mb.clone()).clamp_min(1.0).recip();
+            let inv_rows = 1.0 / (t_len * m) as f32;
+            let mut g_policy = Grads::default();
+            let mut g_icm = Grads::default();
+            for s0 in (0..m).step_by(chunk) {
+                let mc = chunk.min(m - s0);
+                let envs = &mb[s0..s0 + mc];
+                let idx = idx_tensor(envs);
+                let sub = |x: &Tensor<2>| x.clone().select(1, idx.clone());
+                let sub_mb = |x: &Tensor<2>| x.clone().narrow(1, s0, mc);
+                let rows = t_len * mc;
+                let frames = unpack(
+                    r.obs
+                        .clone()
+                        .select(1, idx.clone())
+                        .reshape([(t_len + 1) * mc, OBS_WORDS])
+                        .without_autodiff(),
+                );
+                let actions = r.actions.clone().select(1, idx.clone()).reshape([rows]);
+                let state = select_state(&r.initial_state, idx.clone());
+                let starts = Tensor::cat(vec![Tensor::zeros([1, mc], &dev), sub(&ep.ended)], 0)
+                    .narrow(0, 0, t_len);
+                let (pout, _) = l.policy.sequence(
+                    frames.clone().narrow(0, 0, rows),
+                    state,
+                    starts,
+                    cfg.encoder_chunk,
+                );
+                let flat = |x: Tensor<2>| x.reshape([rows]);
+                let ps = ppo_sums(
+                    pout.logits,
+                    actions.clone(),
+                    flat(sub(&pass.old_logp)),
+                    flat(sub_mb(&adv)),
+                    cfg.clip_coef,
+                );
+                let vclip =
+                    |old: &Tensor<2>| cfg.clip_vloss.then(|| (flat(sub(old)), cfg.clip_coef));
+                let mut value = value_sum(
+                    pout.value,
+                    flat(sub(&pass.targets.returns)),
+                    vclip(&pass.values),
+                );
+                if let (Some(vi), Some(ri), Some(old)) =
+                    (pout.value_int, &pass.targets.returns_int, &pass.values_int)
+                {
+                    value = value + value_sum(vi, flat(sub(ri)), vclip(old));
+                }
+                let mut loss = (ps.policy.clone() + value.clone().mul_scalar(cfg.value_coef)
+                    - ps.entropy.clone().mul_scalar(cfg.entropy_coef))
+                .mul_scalar(cfg.policy_weight * inv_rows);
+                let net = match (&l.icm, &l.pixels) {
+                    (Some(icm), _) => CuriosityNet::Icm(icm),
+                    (_, Some(px)) => CuriosityNet::Pixels(px),
+                    _ => CuriosityNet::None,
+                };
+                let cur = curiosity(
+                    &net,
+                    &cfg,
+                    frames,
+                    mc,
+                    rows,
+                    actions,
+                    flat(sub(&ep.in_episode)),
+                    l.num_actions,
+                );
+                if let Some(c) = cur.loss {
+                    loss = loss + (c * inv_count.clone()).mul_scalar(cfg.icm_scale);
+                }
+                let loss = loss.mul_scalar(cfg.loss_scale);
+                let det = |x: Tensor<1>| x.detach().without_autodiff();
+                sums.push(vec![
+                    (col::TOTAL, det(loss.clone())),
+                    (col::POLICY, det(ps.policy)),
+                    (col::VALUE, det(value)),
+                    (col::ENTROPY, det(ps.entropy)),
+                    (col::INVERSE, det(cur.inverse)),
+                    (col::FORWARD, det(cur.forward)),
+                    (col::CORRECT, det(cur.correct)),
+                    (col::APPROX_KL, det(ps.approx_kl)),
+                    (col::CLIPPED, det(ps.clipped)),
+                ]);
+                let grads = loss.backward();
+                g_policy.accumulate(Grads::collect(&l.policy, &grads));
+                if let Some(icm) = &l.icm {
+                    g_icm.accumulate(Grads::collect(icm, &grads));
+                }
+                if let Some(px) = &l.pixels {
+                    g_icm.accumulate(Grads::collect(px, &grads));
+                }
+            }
+            if let Some(norm) = g_policy.clip_global_norm(cfg.grad_clip) {
+                norms_p.push(norm);
+            }
+            if let Some(norm) = g_icm.clip_global_norm(cfg.grad_clip) {
+                norms_i.push(norm);
+            }
+            let policy = l.policy.clone();
+            l.policy = l.adam_policy.step(policy, &g_policy, lr);
+            if let Some(icm) = l.icm.take() {
+                l.icm = Some(l.adam_icm.step(icm, &g_icm, lr));
+            }
+            if let Some(px) = l.pixels.take() {
+                l.pixels = Some(l.adam_icm.step(px, &g_icm, lr));
+            }
+        }
+    }
+
+    // One read-back.
+    let zero = || Tensor::<1>::zeros([1], &dev);
+    let mean_of = |v: Vec<Tensor<1>>| {
+        let k = v.len().max(1) as f32;
+        v.into_iter()
+            .reduce(|a, b| a + b)
+            .map(|s| s.div_scalar(k))
+            .unwrap_or_else(zero)
+    };
+    let steps = (cfg.epochs * cfg.minibatches.min(n)) as u64;
+    sums.push(vec![
+        (col::INTRINSIC, raw_sum),
+        (col::EXTRINSIC, total_sum(r.rewards.clone())),
+        (col::VALUE_MEAN, total_sum(pass.values.clone())),
+    ]);
+    let std = if cfg.int_reward_norm {
+        l.norm.std()
+    } else {
+        zero()
+    };
+    let (c, extra) = sums.read(vec![
+        total_sum(ep.in_episode.clone()),
+        mean_of(norms_p),
+        mean_of(norms_i),
+        std,
+    ])?;
+    let tn = (t_len * n) as f64;
+    let passes = tn * cfg.epochs as f64;
+    let count = (extra[0] as f64).max(1.0) * cfg.epochs as f64;
+    let stats = UpdateStats {
+        total_loss: (c[col::TOTAL] / steps as f64) as f32,
+        policy_loss: (c[col::POLICY] / passes) as f32,
+        value_loss: (c[col::VALUE] / passes) as f32,
+        entropy: (c[col::ENTROPY] / passes) as f32,
+        inverse_loss: (c[col::INVERSE] / count) as f32,
+        forward_loss: (c[col::FORWARD] / count) as f32,
+        inverse_accuracy: (c[col::CORRECT] / count) as f32,
+        intrinsic_reward: (c[col::INTRINSIC] / tn) as f32,
+        extrinsic_reward: (c[col::EXTRINSIC] / tn) as f32,
+        value_mean: (c[col::VALUE_MEAN] / tn) as f32,
+        grad_norm_policy: extra[1],
+        grad_norm_icm: extra[2],
+        transitions: (t_len * n) as u64,
+        approx_kl: (c[col::APPROX_KL] / passes) as f32,
+        clip_frac: (c[col::CLIPPED] / passes) as f32,
+        int_reward_std: extra[3],
+        optimizer_steps: steps,
+    };
+    if let Err(e) = check_finite(&stats, l.updates) {
+        (l.policy, l.icm, l.pixels, l.adam_policy, l.adam_icm, l.norm) = before;
+        return Err(e);
+    }
+    Ok(stats)
+}
+
+/// The rollout pass: old log-probabilities, values, normalised rewards and targets; and the
+/// `[1]` sum of the raw intrinsic rewards.
+fn rollout_pass(
+    l: &mut Learner,
+    r: &Rollout,
+    ep: &Episodes,
+    chunk: usize,
+    t_len: usize,
+    n: usize,
+) -> Result<(Pass, Tensor<1>)> {
+    let cfg = l.cfg.clone();
+    let dev = l.device.clone();
+    let icm = l.icm.as_ref().map(|m| burn::module::Module::valid(m));
+    let pixels = l.pixels.as_ref().map(|m| burn::module::Module::valid(m));
+    let (mut logp, mut vals, mut vals_int, mut raws) = (vec![], vec![], vec![], vec![]);
+    for n0 in (0..n).step_by(chunk) {
+        let nc = chunk.min(n - n0);
+        let cols = |x: &Tensor<2>| x.clone().narrow(1, n0, nc);
+        let rows = t_len * nc;
+        let frames = unpack(
+            r.obs
+                .clone()
+                .narrow(1, n0, nc)
+                .reshape([(t_len + 1) * nc, OBS_WORDS])
+                .without_autodiff(),
+        );
+        let actions = r.actions.clone().narrow(1, n0, nc).reshape([rows]);
+        let state = slice_state(&r.initial_state, n0, nc);
+        let starts = Tensor::cat(vec![Tensor::zeros([1, nc], &dev), cols(&ep.ended)], 0);
+        let (pout, _) = l
+            .policy_infer
+            .sequence(frames.clone(), state, starts, cfg.encoder_chunk);
+        logp.push(log_prob(pout.logits.narrow(0, 0, rows), actions.clone()).reshape([t_len, nc]));
+        vals.push(pout.value.reshape([t_len + 1, nc]));
+        if let Some(vi) = pout.value_int {
+            vals_int.push(vi.reshape([t_len + 1, nc]));
+        }
+        let net = match (&icm, &pixels, &ep.noise) {
+            (Some(icm), _, _) => CuriosityNet::Icm(icm),
+            (_, Some(px), _) => CuriosityNet::Pixels(px),
+            (_, _, Some(noise)) => CuriosityNet::Noise(cols(noise).reshape([rows])),
+            _ => CuriosityNet::None,
+        };
+        let mask = cols(&ep.in_episode).reshape([rows]);
+        let cur = curiosity(&net, &cfg, frames, nc, rows, actions, mask, l.num_actions);
+        raws.push(cur.reward.reshape([t_len, nc]));
+    }
+    let values = Tensor::cat(vals, 1);
+    let values_int = (!vals_int.is_empty()).then(|| Tensor::cat(vals_int, 1));
+    let raw = Tensor::cat(raws, 1);
+    let int = if cfg.int_reward_norm {
+        let p = observe_intrinsic(&mut l.norm, &cfg, raw.clone(), ep.dones.clone(), 0, n, None);
+        l.norm.commit(p);
+        raw.clone() * l.norm.scale().reshape([1, 1])
+    } else {
+        raw.clone()
+    };
+    let tg = targets(
+        &cfg,
+        r.rewards.clone(),
+        int,
+        values.clone(),
+        values_int.clone(),
+        ep.dones.clone(),
+        ep.cut.clone(),
+        ValueTarget::LambdaReturn,
+    );
+    let t = |v: Tensor<2>| v.narrow(0, 0, t_len);
+    Ok((
+        Pass {
+            old_logp: Tensor::cat(logp, 1),
+            values: t(values),
+            values_int: values_int.map(t),
+            targets: tg,
+        },
+        total_sum(raw),
+    ))
+}
+
+/// The rows `idx` of a policy state, without autodiff.
+fn select_state(state: &PolicyState, idx: Tensor<1, Int>) -> PolicyState {
+    PolicyState {
+        lstm: state.lstm.as_ref().map(|(h, c)| {
+            (
+                h.clone().select(0, idx.clone()).without_autodiff(),
+                c.clone().select(0, idx).without_autodiff(),
+            )
+        }),
+    }
+}
