@@ -374,7 +374,7 @@ fn finite_difference_gradient_check_on_a_tiny_network() {
             })
             .collect::<Vec<_>>()
     };
-    let policy = ActorCritic::new(PolicyKind::Lstm, &cfg, a, &mut Init::new(1, 2, &ad));
+    let policy = ActorCritic::new(PolicyKind::Lstm, &cfg, a, false, &mut Init::new(1, 2, &ad));
     let policy = load_params(
         policy.clone(),
         &rescale(named_params(&policy).unwrap(), 5),
@@ -1072,10 +1072,8 @@ fn forward_trains_encoder_option_decides_whether_l_f_reaches_the_icm_encoder() {
 /// shows a bright square in one of four quadrants, the action naming that quadrant earns
 /// reward 1, and every step ends its episode. Returns the share of steps that took the
 /// rewarded action in the first and in the last `window` updates.
-fn bandit_hit_rates(policy: PolicyKind, updates: usize, window: usize) -> (f32, f32) {
+pub fn bandit_hit_rates(cfg: LearnerConfig, updates: usize, window: usize) -> (f32, f32) {
     let dev = flex();
-    let mut cfg = small_cfg(Curiosity::None, policy);
-    cfg.lr = 3e-3;
     let mut l = Learner::new(cfg, 4, dev, 21).unwrap();
     let (t_len, n) = (4, 32);
     let mut rates = Vec::new();
@@ -1140,7 +1138,9 @@ fn bandit_hit_rates(policy: PolicyKind, updates: usize, window: usize) -> (f32, 
 #[test]
 fn policy_gradient_learns_a_contextual_bandit() {
     for policy in [PolicyKind::Ff, PolicyKind::Lstm] {
-        let (first, last) = bandit_hit_rates(policy, 150, 20);
+        let mut cfg = small_cfg(Curiosity::None, policy);
+        cfg.lr = 3e-3;
+        let (first, last) = bandit_hit_rates(cfg, 150, 20);
         eprintln!("{policy:?}: rewarded action taken {first:.3} → {last:.3}");
         assert!(
             last > 0.6 && last > first + 0.25,

@@ -15,5 +15,6 @@ mod platformer_layout;
 mod platformer_level;
 mod platformer_script;
 mod platformer_twin;
+mod ppo;
 mod rng;
 mod train;

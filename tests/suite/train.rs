@@ -69,6 +69,8 @@ fn stats_key(r: &train::UpdateReport) -> Vec<u32> {
         s.forward_loss,
         s.entropy,
         s.intrinsic_reward,
+        s.approx_kl,
+        s.int_reward_std,
     ]
     .iter()
     .map(|x| x.to_bits())
@@ -167,6 +169,25 @@ fn short_cpu_run_writes_config_metrics_and_a_checkpoint_eval_loads() {
 fn resume_equals_uninterrupted() {
     let mut cfg = small(3, 4, 6);
     cfg.env.timeout_tics = Some(40);
+    resume_matches(cfg);
+}
+
+/// The `fast` preset (PPO + ICM, intrinsic-reward normaliser, two value heads, lr annealing)
+/// trains and resumes exactly.
+#[test]
+fn ppo_icm_run_trains_and_resumes_exactly() {
+    let mut cfg = small(4, 6, 6);
+    cfg.env.timeout_tics = Some(40);
+    let model = cfg.learner.model.clone();
+    cfg.preset = Preset::Fast;
+    cfg.learner = LearnerConfig::preset_with(Preset::Fast, EnvKind::Maze, Curiosity::Icm);
+    cfg.learner.model = model;
+    cfg.learner.minibatches = 2;
+    cfg.learner.anneal_lr = true;
+    resume_matches(cfg);
+}
+
+fn resume_matches(cfg: TrainConfig) {
     // Uninterrupted: six updates.
     let mut a = Trainer::new(cfg.clone(), Backend::Cpu).unwrap();
     let ra: Vec<_> = (0..6).map(|_| a.update_once().unwrap()).collect();
@@ -384,6 +405,8 @@ fn cli_trains_resumes_and_evaluates() {
         "--backend",
         "cpu",
         "--envs",
+        "2",
+        "--minibatches",
         "2",
         "--rollout",
         "5",

@@ -1,0 +1,426 @@
+//! PPO and the shared reward pass on burn's Flex backend: the clipped losses against hand-derived
+//! numbers, minibatches that use every transition once per epoch (LSTM sequences included), the
+//! intrinsic-reward normaliser against a direct computation and across a checkpoint, and
+//! learning a contextual bandit.
+
+use burn::tensor::{DType, Int, Tensor, TensorData};
+use gpucur::algo::losses::{ppo_sums, value_sum};
+use gpucur::algo::ppo::env_minibatches;
+use gpucur::algo::reward_norm::RewardNorm;
+use gpucur::algo::rewards::{ValueTarget, targets};
+use gpucur::algo::{Algo, Curiosity, LearnerConfig};
+use gpucur::learner::Learner;
+use gpucur::model::policy::PolicyKind;
+
+use crate::learner::{bandit_hit_rates, flex, noise_bytes, rollout_from, small_cfg};
+
+fn f32s<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().try_into_vec_as::<f32>().unwrap()
+}
+
+fn close(got: &[f32], want: &[f32], tol: f32) {
+    assert_eq!(got.len(), want.len());
+    for (g, w) in got.iter().zip(want) {
+        assert!(
+            (g - w).abs() <= tol * w.abs().max(1.0),
+            "{got:?} vs {want:?}"
+        );
+    }
+}
+
+/// PPO settings on the small test network.
+pub fn ppo_cfg(curiosity: Curiosity, policy: PolicyKind) -> LearnerConfig {
+    let mut cfg = small_cfg(curiosity, policy);
+    cfg.algo = Algo::Ppo;
+    cfg.loss_scale = 1.0;
+    cfg.icm_scale = 1.0;
+    cfg.grad_clip = 0.5;
+    cfg.lr = 1e-3;
+    cfg.norm_adv = true;
+    cfg
+}
+
+#[test]
+fn ppo_clipped_surrogate_matches_hand_derived_values() {
+    let ad = flex().autodiff();
+    // Row 0: π = (½, ½), action 0, old p ¼ → ρ = 2, A = 1: max(−2, −1.2) = −1.2 (clipped).
+    // Row 1: π = (¾, ¼), action 1, old p ½ → ρ = ½, A = −2: max(1, 1.6) = 1.6 (clipped).
+    // Row 2: π = (½, ½), action 1, old p ½ / 1.1 → ρ = 1.1, A = 3: −3.3 (inside the clip range).
+    let ln3 = 3f32.ln();
+    let logits = Tensor::<2>::from_data(
+        TensorData::new(vec![0.0, 0.0, ln3, 0.0, 0.0, 0.0], [3, 2]),
+        &ad,
+    )
+    .require_grad();
+    let actions =
+        Tensor::<1, Int>::from_data(TensorData::new(vec![0i32, 1, 1], [3]), (&ad, DType::I32));
+    let old = Tensor::<1>::from_floats([0.25f32.ln(), 0.5f32.ln(), 0.5f32.ln() - 1.1f32.ln()], &ad);
+    let adv = Tensor::<1>::from_floats([1.0, -2.0, 3.0], &ad);
+    let s = ppo_sums(logits.clone(), actions, old, adv, 0.2);
+    close(&f32s(s.policy.clone()), &[-1.2 + 1.6 - 3.3], 1e-5);
+    let h = |p: f32| -(p * p.ln() + (1.0 - p) * (1.0 - p).ln());
+    close(&f32s(s.entropy.clone()), &[2.0 * h(0.5) + h(0.75)], 1e-5);
+    // KL estimate (ρ − 1) − ln ρ per row.
+    let kl = |r: f32| (r - 1.0) - r.ln();
+    close(&f32s(s.approx_kl), &[kl(2.0) + kl(0.5) + kl(1.1)], 1e-5);
+    close(&f32s(s.clipped), &[2.0], 0.0);
+    // The gradient reaches only the unclipped row: d(−A ρ)/d logits = −A ρ (onehot − π).
+    let grads = s.policy.backward();
+    let g = f32s(logits.grad(&grads).unwrap());
+    close(&g[..4], &[0.0; 4], 1e-6);
+    close(&g[4..], &[3.3 * 0.5, -3.3 * 0.5], 1e-5);
+
+    // Clipped value loss: V = 1, old 0, R = 2, ε 0.2: max((2 − 1)², (2 − 0.2)²) / 2 = 1.62;
+    // V = 0.1, old 0, R = −1: max(1.21, 1.21) / 2 = 0.605.
+    let dev = flex();
+    let v = Tensor::<1>::from_floats([1.0, 0.1], &dev);
+    let r = Tensor::<1>::from_floats([2.0, -1.0], &dev);
+    let o = Tensor::<1>::from_floats([0.0, 0.0], &dev);
+    close(
+        &f32s(value_sum(v.clone(), r.clone(), Some((o, 0.2)))),
+        &[1.62 + 0.605],
+        1e-5,
+    );
+    close(&f32s(value_sum(v, r, None)), &[0.5 + 0.605], 1e-5);
+}
+
+#[test]
+fn minibatches_hold_every_env_once_per_epoch() {
+    for n in [1usize, 2, 5, 8, 13, 64] {
+        for m in [1usize, 2, 3, 4, 8] {
+            if m > n {
+                continue;
+            }
+            let mut orders = Vec::new();
+            for epoch in 0..3 {
+                let mbs = env_minibatches(7, 11, epoch, n, m);
+                assert_eq!(mbs.len(), m);
+                let sizes: Vec<usize> = mbs.iter().map(Vec::len).collect();
+                let (lo, hi) = (sizes.iter().min().unwrap(), sizes.iter().max().unwrap());
+                assert!(hi - lo <= 1, "n {n}, m {m}: sizes {sizes:?}");
+                let mut all: Vec<usize> = mbs.concat();
+                orders.push(all.clone());
+                all.sort();
+                assert_eq!(all, (0..n).collect::<Vec<_>>(), "n {n}, m {m}");
+            }
+            if n >= 8 {
+                assert_ne!(
+                    orders[0], orders[1],
+                    "epochs should reshuffle (n {n}, m {m})"
+                );
+            }
+        }
+    }
+}
+
+/// With a learning rate far too small to move any weight, every minibatch pass recomputes the
+/// rollout pass exactly: ratio 1, KL 0, nothing clipped; and the value loss summed over the
+/// passes is `epochs` times the whole rollout's, computed here step by step through `evaluate`
+/// (LSTM state reset where episodes end). A transition left out or used twice, or a sequence
+/// replayed from the wrong state, would change both.
+#[test]
+fn ppo_minibatches_replay_every_transition_once_per_epoch() {
+    let dev = flex();
+    for policy in [PolicyKind::Lstm, PolicyKind::Ff] {
+        let mut cfg = ppo_cfg(Curiosity::Icm, policy);
+        cfg.lr = 1e-30;
+        cfg.eta = 0.0; // the ICM trains, but its rewards stay out of the returns below
+        cfg.epochs = 2;
+        cfg.minibatches = 3;
+        cfg.update_env_chunk = 1; // minibatches of two envs run as two passes
+        cfg.reward_clip = None;
+        let (t_len, n) = (5usize, 6usize);
+        let mut l = Learner::new(cfg.clone(), 4, dev.clone(), 3).unwrap();
+        let frames: Vec<Vec<u8>> = (0..=t_len)
+            .map(|t| noise_bytes(n, 500 + t as u32))
+            .collect();
+        let actions: Vec<i32> = (0..t_len * n).map(|i| (i * 7 % 4) as i32).collect();
+        // Rewards that differ between envs, so no env's transitions can stand in for another's.
+        let rewards: Vec<f32> = (0..t_len * n)
+            .map(|i| {
+                if i % 5 == 2 {
+                    (i % n) as f32 + 1.0
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let term: Vec<i32> = (0..t_len * n).map(|i| (i % 7 == 3) as i32).collect();
+        let trunc: Vec<i32> = (0..t_len * n).map(|i| (i % 11 == 9) as i32).collect();
+        let mut r = rollout_from(
+            &l,
+            &frames,
+            actions,
+            rewards.clone(),
+            term.clone(),
+            trunc.clone(),
+            n,
+        );
+        // A rollout that starts mid-episode: its LSTM start state is not zero.
+        let warm = l.obs_from_bytes(&noise_bytes(n, 77), n).unwrap();
+        r.initial_state = l.evaluate(warm, l.initial_state(n)).unwrap().1;
+        // The values, step by step.
+        let mut state = r.initial_state.clone();
+        let mut values = Vec::new();
+        for (t, f) in frames.iter().enumerate() {
+            let obs = l.obs_from_bytes(f, n).unwrap();
+            let (out, next) = l.evaluate(obs, state).unwrap();
+            values.extend(f32s(out.value));
+            let ended: Vec<f32> = (0..n)
+                .map(|e| {
+                    let i = t.min(t_len - 1) * n + e;
+                    (term[i] + trunc[i]).min(1) as f32
+                })
+                .collect();
+            state = next.reset_where(Tensor::from_data(TensorData::new(ended, [n]), &dev));
+        }
+        let dones: Vec<f32> = term
+            .iter()
+            .zip(&trunc)
+            .map(|(a, b)| (a + b).min(1) as f32)
+            .collect();
+        let v = Tensor::<2>::from_data(TensorData::new(values.clone(), [t_len + 1, n]), &dev);
+        let tg = targets(
+            &cfg,
+            Tensor::from_data(TensorData::new(rewards, [t_len, n]), &dev),
+            Tensor::zeros([t_len, n], &dev),
+            v.clone(),
+            None,
+            Tensor::from_data(TensorData::new(dones, [t_len, n]), &dev),
+            None,
+            ValueTarget::LambdaReturn,
+        );
+        let want: f32 = f32s(tg.returns)
+            .iter()
+            .zip(&values[..t_len * n])
+            .map(|(r, v)| 0.5 * (r - v) * (r - v))
+            .sum::<f32>()
+            / (t_len * n) as f32;
+        let s = l.update(&r).unwrap();
+        assert_eq!(s.optimizer_steps, 6);
+        assert!(s.approx_kl.abs() < 1e-6, "{policy:?}: KL {}", s.approx_kl);
+        assert_eq!(s.clip_frac, 0.0, "{policy:?}");
+        close(&[s.value_loss], &[want], 1e-4);
+        assert!(s.inverse_loss > 0.0 && s.grad_norm_icm > 0.0);
+    }
+}
+
+/// Every `q_t = γ q_t−1 + r_t` of every env, in f64, with optional resets.
+fn direct_moments(
+    batches: &[Vec<f32>],
+    resets: &[Vec<f32>],
+    t_len: usize,
+    n: usize,
+    gamma: f64,
+) -> (f64, f64) {
+    let mut q = vec![0f64; n];
+    let mut all = Vec::new();
+    for (b, rs) in batches.iter().zip(resets) {
+        for t in 0..t_len {
+            for e in 0..n {
+                q[e] = gamma * q[e] + b[t * n + e] as f64;
+                all.push(q[e]);
+                q[e] *= 1.0 - rs[t * n + e] as f64;
+            }
+        }
+    }
+    let mean = all.iter().sum::<f64>() / all.len() as f64;
+    let var = all.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / all.len() as f64;
+    (mean, var)
+}
+
+#[test]
+fn reward_normaliser_matches_a_direct_computation() {
+    let dev = flex();
+    let (t_len, n) = (7usize, 5usize);
+    let raw = |b: usize| -> Vec<f32> {
+        (0..t_len * n)
+            .map(|i| {
+                let u = gpucur::env::rng::rng_u32(
+                    gpucur::env::rng::rng_key(b as u32, 1, 2, 3),
+                    i as u32,
+                );
+                (u % 1000) as f32 / 100.0 + 3.0
+            })
+            .collect()
+    };
+    let t2 = |v: &[f32]| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [t_len, n]), &dev);
+    for episodic in [false, true] {
+        let batches: Vec<Vec<f32>> = (0..3).map(raw).collect();
+        let resets: Vec<Vec<f32>> = (0..3)
+            .map(|b| {
+                (0..t_len * n)
+                    .map(|i| {
+                        if episodic && (i + b) % 6 == 0 {
+                            1.0
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut norm = RewardNorm::new(&dev);
+        assert_eq!(f32s(norm.scale()), vec![1.0]);
+        for (k, (b, rs)) in batches.iter().zip(&resets).enumerate() {
+            let reset = episodic.then(|| t2(rs));
+            let p = if k == 1 {
+                // The second batch in two env chunks (as the A2C path feeds it).
+                let cols = |x: Tensor<2>, a: usize, w: usize| x.narrow(1, a, w);
+                let p = norm.observe(
+                    cols(t2(b), 0, 2),
+                    reset.clone().map(|r| cols(r, 0, 2)),
+                    0.9,
+                    0,
+                    n,
+                    None,
+                );
+                norm.observe(
+                    cols(t2(b), 2, 3),
+                    reset.map(|r| cols(r, 2, 3)),
+                    0.9,
+                    2,
+                    n,
+                    Some(p),
+                )
+            } else {
+                norm.observe(t2(b), reset, 0.9, 0, n, None)
+            };
+            norm.commit(p);
+            let (mean, var) = direct_moments(&batches[..=k], &resets[..=k], t_len, n, 0.9);
+            let got_mean = f32s(norm.mean.clone())[0] as f64;
+            let got_var = f32s(norm.var.clone())[0] as f64;
+            assert!(
+                (got_mean - mean).abs() < 1e-4 * mean.abs(),
+                "{got_mean} vs {mean}"
+            );
+            assert!((got_var - var).abs() < 1e-3 * var, "{got_var} vs {var}");
+            let scale = f32s(norm.scale())[0] as f64;
+            assert!((scale - 1.0 / var.sqrt()).abs() < 1e-3 * scale);
+            assert_eq!(norm.count, ((k + 1) * t_len * n) as f64);
+        }
+    }
+}
+
+#[test]
+fn normaliser_and_second_value_head_survive_a_checkpoint_exactly() {
+    let dev = flex();
+    let dir = std::env::temp_dir().join(format!("gpucur-ppo-ckpt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("learner.ckpt");
+    let mut cfg = ppo_cfg(Curiosity::Icm, PolicyKind::Lstm);
+    cfg.int_reward_norm = true;
+    cfg.int_episodic = false;
+    cfg.ext_coef = 2.0;
+    let (t_len, n) = (4usize, 4usize);
+    let rollout = |l: &Learner, salt: u32| {
+        let frames: Vec<Vec<u8>> = (0..=t_len)
+            .map(|t| noise_bytes(n, salt + t as u32))
+            .collect();
+        let k = t_len * n;
+        rollout_from(
+            l,
+            &frames,
+            (0..k).map(|i| (i % 4) as i32).collect(),
+            (0..k).map(|i| (i % 9 == 0) as i32 as f32).collect(),
+            (0..k).map(|i| (i % 6 == 5) as i32).collect(),
+            vec![0; k],
+            n,
+        )
+    };
+    let mut a = Learner::new(cfg, 4, dev.clone(), 5).unwrap();
+    assert!(a.policy().value_int.is_some());
+    let s1 = a.update(&rollout(&a, 10)).unwrap();
+    assert!(s1.int_reward_std > 0.0 && s1.value_loss > 0.0);
+    a.save(&path).unwrap();
+    let mut b = Learner::load(&path, dev).unwrap();
+    let (na, nb) = (a.reward_norm(), b.reward_norm());
+    assert_eq!(na.count, nb.count);
+    assert_eq!(f32s(na.mean.clone()), f32s(nb.mean.clone()));
+    assert_eq!(f32s(na.var.clone()), f32s(nb.var.clone()));
+    assert_eq!(f32s(na.ret.clone().unwrap()), f32s(nb.ret.clone().unwrap()));
+    let r2 = rollout(&a, 20);
+    assert_eq!(a.update(&r2).unwrap(), b.update(&r2).unwrap());
+    assert_eq!(
+        f32s(a.reward_norm().var.clone()),
+        f32s(b.reward_norm().var.clone())
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn every_curiosity_kind_trains_with_ppo_and_bad_settings_are_refused() {
+    let dev = flex();
+    for curiosity in [
+        Curiosity::Icm,
+        Curiosity::Pixels,
+        Curiosity::None,
+        Curiosity::NoiseGaussian,
+    ] {
+        for episodic in [true, false] {
+            let mut cfg = ppo_cfg(curiosity, PolicyKind::Ff);
+            cfg.int_episodic = episodic;
+            cfg.int_reward_norm = true;
+            cfg.clip_vloss = true;
+            cfg.minibatches = 2;
+            let mut l = Learner::new(cfg, 4, dev.clone(), 1).unwrap();
+            let frames: Vec<Vec<u8>> = (0..4).map(|t| noise_bytes(2, 40 + t)).collect();
+            let r = rollout_from(
+                &l,
+                &frames,
+                vec![1, 2, 3, 0, 1, 2],
+                vec![0.0; 6],
+                vec![0, 1, 0, 0, 0, 0],
+                vec![0; 6],
+                2,
+            );
+            let s = l.update(&r).unwrap();
+            assert!(
+                s.total_loss.is_finite() && s.entropy > 1.0,
+                "{curiosity}: {s:?}"
+            );
+            assert_eq!(s.optimizer_steps, 8);
+        }
+    }
+    // More minibatches than envs, and PPO-only options under A2C, are errors naming the flag.
+    let mut cfg = ppo_cfg(Curiosity::None, PolicyKind::Ff);
+    cfg.minibatches = 3;
+    let mut l = Learner::new(cfg, 4, dev.clone(), 1).unwrap();
+    let frames: Vec<Vec<u8>> = (0..3).map(|t| noise_bytes(2, t)).collect();
+    let r = rollout_from(
+        &l,
+        &frames,
+        vec![0; 4],
+        vec![0.0; 4],
+        vec![0; 4],
+        vec![0; 4],
+        2,
+    );
+    let err = l.update(&r).unwrap_err().to_string();
+    assert!(err.contains("--minibatches"), "{err}");
+    let mut cfg = small_cfg(Curiosity::None, PolicyKind::Ff);
+    cfg.norm_adv = true;
+    let err = Learner::new(cfg, 4, dev.clone(), 1)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("norm_adv applies to ppo only"), "{err}");
+    let mut cfg = ppo_cfg(Curiosity::None, PolicyKind::Ff);
+    cfg.epochs = 0;
+    let err = Learner::new(cfg, 4, dev, 1).err().unwrap().to_string();
+    assert!(err.contains("epochs must be at least 1"), "{err}");
+}
+
+#[test]
+fn ppo_learns_a_contextual_bandit() {
+    for policy in [PolicyKind::Ff, PolicyKind::Lstm] {
+        let mut cfg = ppo_cfg(Curiosity::None, policy);
+        cfg.lr = 1e-3;
+        let (first, last) = bandit_hit_rates(cfg, 40, 10);
+        eprintln!("ppo {policy:?}: rewarded action taken {first:.3} → {last:.3}");
+        assert!(
+            last > 0.6 && last > first + 0.25,
+            "ppo {policy:?}: the rewarded action's share went {first:.3} → {last:.3}"
+        );
+    }
+}
