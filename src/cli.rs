@@ -223,7 +223,7 @@ pub struct LearnerArgs {
     /// Weight of the extrinsic reward (one value head) or advantage (two) [fast 2, else 1].
     #[arg(long, allow_negative_numbers = true)]
     pub ext_coef: Option<f32>,
-    /// Weight of the intrinsic reward (one value head) or advantage (two) [1].
+    /// Weight of the intrinsic reward (one value head) or advantage (two) [fast 0.1, else 1].
     #[arg(long, allow_negative_numbers = true)]
     pub int_coef: Option<f32>,
     /// The intrinsic return stops at episode ends (one value head): true; or false for a

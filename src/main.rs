@@ -73,6 +73,20 @@ const ENV_IDS: &[&str] = &[
     "reward",
 ];
 
+/// PPO's minibatches are sets of whole env sequences, so there can be at most one per env. When
+/// the preset's count (not one the user gave) exceeds the envs, use one env per minibatch and
+/// say so; a `--minibatches` above `--envs` stays an error.
+fn fit_minibatches(c: &mut gpucur::algo::LearnerConfig, a: &cli::LearnerArgs, num_envs: usize) {
+    if c.algo == gpucur::algo::Algo::Ppo && a.minibatches.is_none() && c.minibatches > num_envs {
+        eprintln!(
+            "note: {num_envs} envs hold at most {num_envs} PPO minibatches of whole sequences; \
+             using {num_envs} instead of the preset's {} (set --minibatches to choose)",
+            c.minibatches
+        );
+        c.minibatches = num_envs.max(1);
+    }
+}
+
 fn learner_config(a: &cli::LearnerArgs, env: EnvKind) -> Result<gpucur::algo::LearnerConfig> {
     let mut c = gpucur::algo::LearnerConfig::preset_with(a.preset, env, a.curiosity);
     macro_rules! set {
@@ -183,13 +197,14 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
         (t, dir)
     } else {
         let env = a.env.to_config();
-        let learner = learner_config(&a.learner, env.kind)?;
+        let mut learner = learner_config(&a.learner, env.kind)?;
         let backend = Backend::resolve(a.backend, false)?;
         let num_envs = a.envs.unwrap_or(if matches!(backend, Backend::Wgpu(_)) {
             4096
         } else {
             32
         });
+        fit_minibatches(&mut learner, &a.learner, num_envs);
         let cfg = TrainConfig {
             env,
             num_envs,
@@ -403,6 +418,8 @@ fn bench_train(a: cli::BenchTrainArgs) -> Result<()> {
         );
     }
     for n in counts {
+        let mut learner = learner.clone();
+        fit_minibatches(&mut learner, &a.learner, n);
         let cfg = TrainConfig {
             env: env.clone(),
             num_envs: n,
@@ -411,7 +428,7 @@ fn bench_train(a: cli::BenchTrainArgs) -> Result<()> {
             seed: 0,
             backend: a.backend,
             preset: a.learner.preset,
-            learner: learner.clone(),
+            learner,
             checkpoint_every: 0,
             checkpoint_minutes: 0.0,
         };

@@ -208,7 +208,7 @@ pub struct LearnerConfig {
     pub int_reward_norm: bool,
     /// Weight of the extrinsic reward (one head) or advantage (two heads) [1; fast: 2].
     pub ext_coef: f32,
-    /// Weight of the intrinsic reward (one head) or advantage (two heads) [1].
+    /// Weight of the intrinsic reward (one head) or advantage (two heads) [1; fast: 0.1].
     pub int_coef: f32,
     /// The intrinsic return stops at episode ends, and shares the extrinsic value head. `false`:
     /// a second value head for a non-episodic intrinsic return [true; fast: false].
@@ -289,6 +289,10 @@ impl LearnerConfig {
                 norm_adv: true,
                 int_reward_norm: true,
                 ext_coef: 2.0,
+                // At 1 the normalised bonus drove the policy onto turning in place (maze dense,
+                // seed 0: 84% turns at 115k steps, success below random); at 0.1 it explores
+                // more rooms than the random policy and finds the goal more often.
+                int_coef: 0.1,
                 int_episodic: false,
                 loss_scale: 1.0,
                 grad_clip: 0.5,

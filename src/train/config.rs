@@ -50,6 +50,13 @@ impl TrainConfig {
             )));
         }
         self.learner.validate()?;
+        if self.learner.algo == crate::algo::Algo::Ppo && self.learner.minibatches > self.num_envs {
+            return Err(Error::config(format!(
+                "--minibatches {} exceeds --envs {}: a PPO minibatch is a set of whole env \
+                 sequences, so there are at most as many as envs",
+                self.learner.minibatches, self.num_envs
+            )));
+        }
         Ok(())
     }
 
