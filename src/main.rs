@@ -73,17 +73,21 @@ const ENV_IDS: &[&str] = &[
     "reward",
 ];
 
-/// PPO's minibatches are sets of whole env sequences, so there can be at most one per env. When
-/// the preset's count (not one the user gave) exceeds the envs, use one env per minibatch and
-/// say so; a `--minibatches` above `--envs` stays an error.
+/// PPO's minibatches are sets of whole env sequences. Unless the user gave `--minibatches`, the
+/// count follows the batch ([`gpucur::algo::LearnerConfig::minibatches_for`]): the preset's
+/// count, or one minibatch per 8 envs when that is more (so optimiser steps grow with the
+/// batch), and never more than the envs. A `--minibatches` above `--envs` stays an error.
 fn fit_minibatches(c: &mut gpucur::algo::LearnerConfig, a: &cli::LearnerArgs, num_envs: usize) {
-    if c.algo == gpucur::algo::Algo::Ppo && a.minibatches.is_none() && c.minibatches > num_envs {
-        eprintln!(
-            "note: {num_envs} envs hold at most {num_envs} PPO minibatches of whole sequences; \
-             using {num_envs} instead of the preset's {} (set --minibatches to choose)",
-            c.minibatches
-        );
-        c.minibatches = num_envs.max(1);
+    if c.algo == gpucur::algo::Algo::Ppo && a.minibatches.is_none() {
+        let m = c.minibatches_for(num_envs);
+        if m < c.minibatches {
+            eprintln!(
+                "note: {num_envs} envs hold at most {num_envs} PPO minibatches of whole \
+                 sequences; using {m} instead of the preset's {} (set --minibatches to choose)",
+                c.minibatches
+            );
+        }
+        c.minibatches = m;
     }
 }
 

@@ -78,6 +78,10 @@ impl std::fmt::Display for Algo {
     }
 }
 
+/// Envs per PPO minibatch once a batch is larger than `minibatches` of them (see
+/// [`LearnerConfig::minibatches_for`]): 8 envs × T 128 = 1,024 transitions per optimiser step.
+pub const ENVS_PER_MINIBATCH: usize = 8;
+
 /// A named set of defaults.
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
@@ -450,6 +454,16 @@ impl LearnerConfig {
         Ok(())
     }
 
+    /// Minibatches per PPO epoch for `num_envs` envs when the user does not set them: at least
+    /// `minibatches`, one per [`ENVS_PER_MINIBATCH`] envs beyond that (optimiser steps grow with
+    /// the batch instead of one step covering 4096 envs), and at most one per env.
+    pub fn minibatches_for(&self, num_envs: usize) -> usize {
+        self.minibatches
+            .max(num_envs / ENVS_PER_MINIBATCH)
+            .min(num_envs)
+            .max(1)
+    }
+
     /// Check the number of actions an env offers.
     pub fn validate_actions(num_actions: usize) -> Result<()> {
         if num_actions == 0 {
@@ -496,5 +510,15 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn minibatches_follow_the_batch() {
+        let c = LearnerConfig::preset(Preset::Fast, EnvKind::Maze);
+        let got: Vec<usize> = [1, 2, 16, 32, 64, 256, 4096]
+            .iter()
+            .map(|&n| c.minibatches_for(n))
+            .collect();
+        assert_eq!(got, vec![1, 2, 4, 4, 8, 32, 512]);
     }
 }

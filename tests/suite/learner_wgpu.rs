@@ -105,6 +105,23 @@ fn wgpu_forward_outputs_match_flex() {
 fn wgpu_update_matches_flex() {
     let mut cfg = small_cfg(Curiosity::Icm, PolicyKind::Lstm);
     cfg.model.channels = 4;
+    update_matches(cfg);
+}
+
+/// The same for a PPO update (two epochs of two minibatches, env selection by index, the
+/// reward normaliser and the second value head) on the device.
+#[test]
+fn wgpu_ppo_update_matches_flex() {
+    let mut cfg = crate::ppo::ppo_cfg(Curiosity::Icm, PolicyKind::Lstm);
+    cfg.model.channels = 4;
+    cfg.epochs = 2;
+    cfg.minibatches = 2;
+    cfg.int_reward_norm = true;
+    cfg.int_episodic = false;
+    update_matches(cfg);
+}
+
+fn update_matches(cfg: LearnerConfig) {
     let mut flex = Learner::new(cfg.clone(), 4, Device::flex(), 6).unwrap();
     let mut wgpu = Learner::new(cfg, 4, wgpu_device(), 6).unwrap();
     let (t_len, n) = (2, 2);
@@ -135,6 +152,7 @@ fn wgpu_update_matches_flex() {
         ("intrinsic_reward", sf.intrinsic_reward, sw.intrinsic_reward),
         ("grad_norm_policy", sf.grad_norm_policy, sw.grad_norm_policy),
         ("grad_norm_icm", sf.grad_norm_icm, sw.grad_norm_icm),
+        ("int_reward_std", sf.int_reward_std, sw.int_reward_std),
     ] {
         assert_rel(&[f], &[w], 1e-3, name);
     }
