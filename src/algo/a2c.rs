@@ -17,12 +17,11 @@ use burn::tensor::Tensor;
 use crate::algo::adam::Grads;
 use crate::algo::losses::{policy_sums, value_sum};
 use crate::algo::rewards::{
-    CuriosityNet, Episodes, Sums, ValueTarget, col, curiosity, observe_intrinsic, targets,
+    ChunkInputs, CuriosityNet, Episodes, Sums, ValueTarget, col, curiosity, observe_intrinsic,
+    targets,
 };
 use crate::error::Result;
 use crate::learner::{Learner, Rollout, UpdateStats};
-use crate::model::obs::{OBS_WORDS, unpack};
-use crate::model::policy::PolicyState;
 use crate::model::total_sum;
 
 /// One A2C update of `l` on `r` (the caller, [`Learner::update`], counts it).
@@ -43,20 +42,16 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         let nc = chunk.min(n - n0);
         let cols = |x: &Tensor<2>| x.clone().narrow(1, n0, nc);
         let rows = t_len * nc;
-        let obs = unpack(
-            r.obs
-                .clone()
-                .narrow(1, n0, nc)
-                .reshape([(t_len + 1) * nc, OBS_WORDS])
-                .without_autodiff(),
-        );
-        let actions = r.actions.clone().narrow(1, n0, nc).reshape([rows]);
-        let mask = cols(&ep.in_episode).reshape([rows]);
-        let state = slice_state(&r.initial_state, n0, nc);
-        let starts = Tensor::cat(vec![Tensor::zeros([1, nc], &dev), cols(&ep.ended)], 0);
+        let ChunkInputs {
+            frames,
+            actions,
+            mask,
+            state,
+            starts,
+        } = ChunkInputs::narrow(r, &ep, n0, nc);
         let (pout, _) = l
             .policy
-            .sequence(obs.clone(), state, starts, cfg.encoder_chunk);
+            .sequence(frames.clone(), state, starts, cfg.encoder_chunk);
         let det2 = |v: &Tensor<1>| {
             v.clone()
                 .reshape([t_len + 1, nc])
@@ -66,16 +61,12 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         let values = det2(&pout.value);
         let values_int = pout.value_int.as_ref().map(det2);
 
-        let net = match (&l.icm, &l.pixels, &ep.noise) {
-            (Some(icm), _, _) => CuriosityNet::Icm(icm),
-            (_, Some(px), _) => CuriosityNet::Pixels(px),
-            (_, _, Some(noise)) => CuriosityNet::Noise(cols(noise).reshape([rows])),
-            _ => CuriosityNet::None,
-        };
+        let noise = ep.noise.as_ref().map(|x| cols(x).reshape([rows]));
+        let net = CuriosityNet::of(l.icm.as_ref(), l.pixels.as_ref(), noise);
         let cur = curiosity(
             &net,
             &cfg,
-            obs,
+            frames,
             nc,
             rows,
             actions.clone(),
@@ -130,13 +121,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         let loss = loss.mul_scalar(cfg.loss_scale);
         let total = loss.clone().detach().without_autodiff();
         let grads = loss.backward();
-        g_policy.accumulate(Grads::collect(&l.policy, &grads));
-        if let Some(icm) = &l.icm {
-            g_icm.accumulate(Grads::collect(icm, &grads));
-        }
-        if let Some(px) = &l.pixels {
-            g_icm.accumulate(Grads::collect(px, &grads));
-        }
+        l.collect_grads(&grads, &mut g_policy, &mut g_icm);
         let det = |x: Tensor<1>| x.detach().without_autodiff();
         sums.push(vec![
             (col::TOTAL, total),
@@ -191,14 +176,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
     };
     check_finite(&stats, l.updates)?;
     let lr = l.current_lr();
-    let policy = l.policy.clone();
-    l.policy = l.adam_policy.step(policy, &g_policy, lr);
-    if let Some(icm) = l.icm.take() {
-        l.icm = Some(l.adam_icm.step(icm, &g_icm, lr));
-    }
-    if let Some(px) = l.pixels.take() {
-        l.pixels = Some(l.adam_icm.step(px, &g_icm, lr));
-    }
+    l.adam_step(&g_policy, &g_icm, lr);
     Ok(stats)
 }
 
@@ -233,17 +211,5 @@ pub(crate) fn check_finite(stats: &UpdateStats, update: u64) -> Result<()> {
         Err(crate::Error::Diverged(format!(
             "update {update}: non-finite loss or gradient ({stats:?}); weights left unchanged"
         )))
-    }
-}
-
-/// Rows `n0 .. n0 + nc` of a policy state, without autodiff.
-pub(crate) fn slice_state(state: &PolicyState, n0: usize, nc: usize) -> PolicyState {
-    PolicyState {
-        lstm: state.lstm.as_ref().map(|(h, c)| {
-            (
-                h.clone().narrow(0, n0, nc).without_autodiff(),
-                c.clone().narrow(0, n0, nc).without_autodiff(),
-            )
-        }),
     }
 }

@@ -17,11 +17,12 @@
 
 use burn::tensor::{DType, Int, Tensor, TensorData};
 
-use crate::algo::a2c::{check_finite, env_chunk, slice_state};
+use crate::algo::a2c::{check_finite, env_chunk};
 use crate::algo::adam::Grads;
 use crate::algo::losses::{log_prob, ppo_sums, value_sum};
 use crate::algo::rewards::{
-    CuriosityNet, Episodes, Sums, Targets, ValueTarget, col, curiosity, observe_intrinsic, targets,
+    ChunkInputs, CuriosityNet, Episodes, Sums, Targets, ValueTarget, col, curiosity,
+    observe_intrinsic, targets,
 };
 use crate::env::rng::{rng_key, rng_u32};
 use crate::error::Result;
@@ -165,11 +166,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
                 let mut loss = (ps.policy.clone() + value.clone().mul_scalar(cfg.value_coef)
                     - ps.entropy.clone().mul_scalar(cfg.entropy_coef))
                 .mul_scalar(cfg.policy_weight * inv_rows);
-                let net = match (&l.icm, &l.pixels) {
-                    (Some(icm), _) => CuriosityNet::Icm(icm),
-                    (_, Some(px)) => CuriosityNet::Pixels(px),
-                    _ => CuriosityNet::None,
-                };
+                let net = CuriosityNet::of(l.icm.as_ref(), l.pixels.as_ref(), None);
                 let cur = curiosity(
                     &net,
                     &cfg,
@@ -197,13 +194,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
                     (col::CLIPPED, det(ps.clipped)),
                 ]);
                 let grads = loss.backward();
-                g_policy.accumulate(Grads::collect(&l.policy, &grads));
-                if let Some(icm) = &l.icm {
-                    g_icm.accumulate(Grads::collect(icm, &grads));
-                }
-                if let Some(px) = &l.pixels {
-                    g_icm.accumulate(Grads::collect(px, &grads));
-                }
+                l.collect_grads(&grads, &mut g_policy, &mut g_icm);
             }
             if let Some(norm) = g_policy.clip_global_norm(cfg.grad_clip) {
                 norms_p.push(norm);
@@ -211,14 +202,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
             if let Some(norm) = g_icm.clip_global_norm(cfg.grad_clip) {
                 norms_i.push(norm);
             }
-            let policy = l.policy.clone();
-            l.policy = l.adam_policy.step(policy, &g_policy, lr);
-            if let Some(icm) = l.icm.take() {
-                l.icm = Some(l.adam_icm.step(icm, &g_icm, lr));
-            }
-            if let Some(px) = l.pixels.take() {
-                l.pixels = Some(l.adam_icm.step(px, &g_icm, lr));
-            }
+            l.adam_step(&g_policy, &g_icm, lr);
         }
     }
 
@@ -288,7 +272,6 @@ fn rollout_pass(
     n: usize,
 ) -> Result<(Pass, Tensor<1>)> {
     let cfg = l.cfg.clone();
-    let dev = l.device.clone();
     let icm = l.icm.as_ref().map(|m| burn::module::Module::valid(m));
     let pixels = l.pixels.as_ref().map(|m| burn::module::Module::valid(m));
     let (mut logp, mut vals, mut vals_int, mut raws) = (vec![], vec![], vec![], vec![]);
@@ -296,16 +279,13 @@ fn rollout_pass(
         let nc = chunk.min(n - n0);
         let cols = |x: &Tensor<2>| x.clone().narrow(1, n0, nc);
         let rows = t_len * nc;
-        let frames = unpack(
-            r.obs
-                .clone()
-                .narrow(1, n0, nc)
-                .reshape([(t_len + 1) * nc, OBS_WORDS])
-                .without_autodiff(),
-        );
-        let actions = r.actions.clone().narrow(1, n0, nc).reshape([rows]);
-        let state = slice_state(&r.initial_state, n0, nc);
-        let starts = Tensor::cat(vec![Tensor::zeros([1, nc], &dev), cols(&ep.ended)], 0);
+        let ChunkInputs {
+            frames,
+            actions,
+            mask,
+            state,
+            starts,
+        } = ChunkInputs::narrow(r, ep, n0, nc);
         let (pout, _) = l
             .policy_infer
             .sequence(frames.clone(), state, starts, cfg.encoder_chunk);
@@ -314,13 +294,8 @@ fn rollout_pass(
         if let Some(vi) = pout.value_int {
             vals_int.push(vi.reshape([t_len + 1, nc]));
         }
-        let net = match (&icm, &pixels, &ep.noise) {
-            (Some(icm), _, _) => CuriosityNet::Icm(icm),
-            (_, Some(px), _) => CuriosityNet::Pixels(px),
-            (_, _, Some(noise)) => CuriosityNet::Noise(cols(noise).reshape([rows])),
-            _ => CuriosityNet::None,
-        };
-        let mask = cols(&ep.in_episode).reshape([rows]);
+        let noise = ep.noise.as_ref().map(|x| cols(x).reshape([rows]));
+        let net = CuriosityNet::of(icm.as_ref(), pixels.as_ref(), noise);
         let cur = curiosity(&net, &cfg, frames, nc, rows, actions, mask, l.num_actions);
         raws.push(cur.reward.reshape([t_len, nc]));
     }

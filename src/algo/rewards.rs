@@ -14,7 +14,10 @@ use crate::algo::LearnerConfig;
 use crate::algo::losses::{forward_error, inverse_sums, pixel_error};
 use crate::algo::returns::advantages;
 use crate::algo::reward_norm::{Pending, RewardNorm};
+use crate::learner::Rollout;
 use crate::model::icm::{Icm, PixelIcm, one_hot};
+use crate::model::obs::{OBS_WORDS, unpack};
+use crate::model::policy::PolicyState;
 use crate::model::total_sum;
 
 /// Where intrinsic rewards come from, for one call of [`curiosity`].
@@ -27,6 +30,67 @@ pub enum CuriosityNet<'a> {
     Noise(Tensor<1>),
     /// No intrinsic reward.
     None,
+}
+
+impl<'a> CuriosityNet<'a> {
+    /// The learner's source: its ICM or ICM-pixels model, else the noise rewards `[B]` of this
+    /// chunk, else none.
+    pub fn of(
+        icm: Option<&'a Icm>,
+        pixels: Option<&'a PixelIcm>,
+        noise: Option<Tensor<1>>,
+    ) -> Self {
+        match (icm, pixels, noise) {
+            (Some(icm), _, _) => CuriosityNet::Icm(icm),
+            (_, Some(px), _) => CuriosityNet::Pixels(px),
+            (_, _, Some(noise)) => CuriosityNet::Noise(noise),
+            _ => CuriosityNet::None,
+        }
+    }
+}
+
+/// Envs `n0 .. n0 + nc` of a rollout, laid out for the networks (time-major rows).
+pub struct ChunkInputs {
+    /// `[(T + 1) · nc, 4, 42, 42]` every observation of the chunk, without autodiff.
+    pub frames: Tensor<4>,
+    /// `[T · nc]` actions.
+    pub actions: Tensor<1, Int>,
+    /// `[T · nc]` 1.0 for transitions inside an episode.
+    pub mask: Tensor<1>,
+    /// The policy state before step 0, without autodiff.
+    pub state: PolicyState,
+    /// `[T + 1, nc]` 1.0 where the LSTM state is zeroed before a step.
+    pub starts: Tensor<2>,
+}
+
+impl ChunkInputs {
+    /// The chunk of envs `n0 .. n0 + nc` of the rollout `r` with episode structure `ep`.
+    pub fn narrow(r: &Rollout, ep: &Episodes, n0: usize, nc: usize) -> ChunkInputs {
+        let [t_len, _] = r.actions.dims();
+        let dev = r.rewards.device();
+        let rows = t_len * nc;
+        let cols = |x: &Tensor<2>| x.clone().narrow(1, n0, nc);
+        ChunkInputs {
+            frames: unpack(
+                r.obs
+                    .clone()
+                    .narrow(1, n0, nc)
+                    .reshape([(t_len + 1) * nc, OBS_WORDS])
+                    .without_autodiff(),
+            ),
+            actions: r.actions.clone().narrow(1, n0, nc).reshape([rows]),
+            mask: cols(&ep.in_episode).reshape([rows]),
+            state: PolicyState {
+                lstm: r.initial_state.lstm.as_ref().map(|(h, c)| {
+                    (
+                        h.clone().narrow(0, n0, nc).without_autodiff(),
+                        c.clone().narrow(0, n0, nc).without_autodiff(),
+                    )
+                }),
+            },
+            starts: Tensor::cat(vec![Tensor::zeros([1, nc], &dev), cols(&ep.ended)], 0),
+        }
+    }
 }
 
 /// The curiosity terms of `B` transitions.
@@ -238,12 +302,7 @@ pub struct Episodes {
 
 impl Episodes {
     /// From a checked rollout of `T` steps of `N` envs; `seed` and `update` key the noise draws.
-    pub fn new(
-        cfg: &LearnerConfig,
-        r: &crate::learner::Rollout,
-        seed: u64,
-        update: u64,
-    ) -> Episodes {
+    pub fn new(cfg: &LearnerConfig, r: &Rollout, seed: u64, update: u64) -> Episodes {
         let [t_len, n] = r.actions.dims();
         let dev = r.rewards.device();
         let term = r.terminated.clone().not_equal_elem(0).float();

@@ -27,7 +27,7 @@ use burn::module::Module;
 use burn::tensor::activation::softmax;
 use burn::tensor::{Device, Int, IntDType, Tensor, TensorData};
 
-use crate::algo::adam::Adam;
+use crate::algo::adam::{Adam, Grads};
 use crate::algo::reward_norm::RewardNorm;
 use crate::algo::{Algo, Curiosity, LearnerConfig};
 use crate::env::rng::{rng_key, rng_u32};
@@ -225,6 +225,34 @@ impl Learner {
     /// The learning rate the next update uses.
     pub fn current_lr(&self) -> f64 {
         self.cfg.lr * self.lr_frac
+    }
+
+    /// Add one backward pass's gradients to the policy's and the curiosity network's sums.
+    pub(crate) fn collect_grads(
+        &self,
+        grads: &burn::tensor::Gradients,
+        g_policy: &mut Grads,
+        g_icm: &mut Grads,
+    ) {
+        g_policy.accumulate(Grads::collect(&self.policy, grads));
+        if let Some(icm) = &self.icm {
+            g_icm.accumulate(Grads::collect(icm, grads));
+        }
+        if let Some(px) = &self.pixels {
+            g_icm.accumulate(Grads::collect(px, grads));
+        }
+    }
+
+    /// One Adam step of the policy and of the curiosity network with rate `lr`.
+    pub(crate) fn adam_step(&mut self, g_policy: &Grads, g_icm: &Grads, lr: f64) {
+        let policy = self.policy.clone();
+        self.policy = self.adam_policy.step(policy, g_policy, lr);
+        if let Some(icm) = self.icm.take() {
+            self.icm = Some(self.adam_icm.step(icm, g_icm, lr));
+        }
+        if let Some(px) = self.pixels.take() {
+            self.pixels = Some(self.adam_icm.step(px, g_icm, lr));
+        }
     }
 
     /// The intrinsic-reward normaliser's state.
