@@ -17,8 +17,8 @@ use burn::tensor::Tensor;
 use crate::algo::adam::Grads;
 use crate::algo::losses::{policy_sums, value_sum};
 use crate::algo::rewards::{
-    ChunkInputs, CuriosityNet, Episodes, Sums, ValueTarget, col, curiosity, observe_intrinsic,
-    targets,
+    ChunkInputs, CuriosityNet, Envs, Episodes, Sums, ValueTarget, col, curiosity,
+    observe_intrinsic, targets,
 };
 use crate::error::Result;
 use crate::learner::{Learner, Rollout, UpdateStats};
@@ -48,7 +48,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
             mask,
             state,
             starts,
-        } = ChunkInputs::narrow(r, &ep, n0, nc);
+        } = ChunkInputs::of(r, &ep, &Envs::Range(n0, nc));
         let (pout, _) = l
             .policy
             .sequence(frames.clone(), state, starts, cfg.encoder_chunk);

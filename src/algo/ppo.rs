@@ -21,14 +21,12 @@ use crate::algo::a2c::{check_finite, env_chunk};
 use crate::algo::adam::Grads;
 use crate::algo::losses::{log_prob, ppo_sums, value_sum};
 use crate::algo::rewards::{
-    ChunkInputs, CuriosityNet, Episodes, Sums, Targets, ValueTarget, col, curiosity,
+    ChunkInputs, CuriosityNet, Envs, Episodes, Sums, Targets, ValueTarget, col, curiosity,
     observe_intrinsic, targets,
 };
 use crate::env::rng::{rng_key, rng_u32};
 use crate::error::Result;
 use crate::learner::{Learner, Rollout, UpdateStats};
-use crate::model::obs::{OBS_WORDS, unpack};
-use crate::model::policy::PolicyState;
 use crate::model::total_sum;
 
 /// The env indices of each minibatch of epoch `epoch` of update `update`: a permutation of
@@ -105,8 +103,8 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
     for epoch in 0..cfg.epochs {
         for mb in env_minibatches(l.seed, l.updates, epoch, n, cfg.minibatches) {
             let m = mb.len();
-            let pick = |x: &Tensor<2>| x.clone().select(1, idx_tensor(&mb));
-            let mut adv = pick(&pass.targets.advantages);
+            let mb_envs = Envs::Index(idx_tensor(&mb));
+            let mut adv = mb_envs.take(pass.targets.advantages.clone(), 1);
             if cfg.norm_adv {
                 let count = (t_len * m) as f32;
                 let mean = total_sum(adv.clone()).div_scalar(count);
@@ -114,33 +112,29 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
                 let var = total_sum(centred.clone().square()).div_scalar((count - 1.0).max(1.0));
                 adv = centred / var.sqrt().add_scalar(1e-8).reshape([1, 1]);
             }
-            let mask_mb = pick(&ep.in_episode);
-            let inv_count = total_sum(mask_mb.clone()).clamp_min(1.0).recip();
+            let mask_mb = mb_envs.take(ep.in_episode.clone(), 1);
+            let inv_count = total_sum(mask_mb).clamp_min(1.0).recip();
             let inv_rows = 1.0 / (t_len * m) as f32;
             let mut g_policy = Grads::default();
             let mut g_icm = Grads::default();
             for s0 in (0..m).step_by(chunk) {
                 let mc = chunk.min(m - s0);
-                let envs = &mb[s0..s0 + mc];
-                let idx = idx_tensor(envs);
-                let sub = |x: &Tensor<2>| x.clone().select(1, idx.clone());
+                let envs = Envs::Index(idx_tensor(&mb[s0..s0 + mc]));
+                let sub = |x: &Tensor<2>| envs.take(x.clone(), 1);
                 let sub_mb = |x: &Tensor<2>| x.clone().narrow(1, s0, mc);
                 let rows = t_len * mc;
-                let frames = unpack(
-                    r.obs
-                        .clone()
-                        .select(1, idx.clone())
-                        .reshape([(t_len + 1) * mc, OBS_WORDS])
-                        .without_autodiff(),
-                );
-                let actions = r.actions.clone().select(1, idx.clone()).reshape([rows]);
-                let state = select_state(&r.initial_state, idx.clone());
-                let starts = Tensor::cat(vec![Tensor::zeros([1, mc], &dev), sub(&ep.ended)], 0)
-                    .narrow(0, 0, t_len);
+                let ChunkInputs {
+                    frames,
+                    actions,
+                    mask,
+                    state,
+                    starts,
+                } = ChunkInputs::of(r, &ep, &envs);
+                // Only the T steps that took actions (no bootstrap value needed here).
                 let (pout, _) = l.policy.sequence(
                     frames.clone().narrow(0, 0, rows),
                     state,
-                    starts,
+                    starts.narrow(0, 0, t_len),
                     cfg.encoder_chunk,
                 );
                 let flat = |x: Tensor<2>| x.reshape([rows]);
@@ -167,16 +161,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
                     - ps.entropy.clone().mul_scalar(cfg.entropy_coef))
                 .mul_scalar(cfg.policy_weight * inv_rows);
                 let net = CuriosityNet::of(l.icm.as_ref(), l.pixels.as_ref(), None);
-                let cur = curiosity(
-                    &net,
-                    &cfg,
-                    frames,
-                    mc,
-                    rows,
-                    actions,
-                    flat(sub(&ep.in_episode)),
-                    l.num_actions,
-                );
+                let cur = curiosity(&net, &cfg, frames, mc, rows, actions, mask, l.num_actions);
                 if let Some(c) = cur.loss {
                     loss = loss + (c * inv_count.clone()).mul_scalar(cfg.icm_scale);
                 }
@@ -285,7 +270,7 @@ fn rollout_pass(
             mask,
             state,
             starts,
-        } = ChunkInputs::narrow(r, ep, n0, nc);
+        } = ChunkInputs::of(r, ep, &Envs::Range(n0, nc));
         let (pout, _) = l
             .policy_infer
             .sequence(frames.clone(), state, starts, cfg.encoder_chunk);
@@ -329,16 +314,4 @@ fn rollout_pass(
         },
         total_sum(raw),
     ))
-}
-
-/// The rows `idx` of a policy state, without autodiff.
-fn select_state(state: &PolicyState, idx: Tensor<1, Int>) -> PolicyState {
-    PolicyState {
-        lstm: state.lstm.as_ref().map(|(h, c)| {
-            (
-                h.clone().select(0, idx.clone()).without_autodiff(),
-                c.clone().select(0, idx).without_autodiff(),
-            )
-        }),
-    }
 }

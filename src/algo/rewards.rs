@@ -8,6 +8,7 @@
 //! were taken in, rows `next .. next + B` the observations `s_t+1` after them. A rollout chunk of
 //! `nc` envs is `T + 1` time-major steps, so `next = nc` and every frame is encoded once.
 
+use burn::tensor::kind::Basic;
 use burn::tensor::{Int, Tensor};
 
 use crate::algo::LearnerConfig;
@@ -49,7 +50,40 @@ impl<'a> CuriosityNet<'a> {
     }
 }
 
-/// Envs `n0 .. n0 + nc` of a rollout, laid out for the networks (time-major rows).
+/// Which envs of a rollout one pass takes: a contiguous range (the update's memory chunks) or
+/// any set by index (PPO's minibatches).
+#[derive(Debug, Clone)]
+pub enum Envs {
+    /// Envs `n0 .. n0 + nc`.
+    Range(usize, usize),
+    /// The envs listed (`[nc]` indices).
+    Index(Tensor<1, Int>),
+}
+
+impl Envs {
+    /// Number of envs taken.
+    pub fn len(&self) -> usize {
+        match self {
+            Envs::Range(_, nc) => *nc,
+            Envs::Index(idx) => idx.dims()[0],
+        }
+    }
+
+    /// True when no env is taken.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Those envs of `x`, whose env axis is `dim`.
+    pub fn take<const D: usize, K: Basic>(&self, x: Tensor<D, K>, dim: usize) -> Tensor<D, K> {
+        match self {
+            Envs::Range(n0, nc) => x.narrow(dim, *n0, *nc),
+            Envs::Index(idx) => x.select(dim, idx.clone()),
+        }
+    }
+}
+
+/// Some envs of a rollout, laid out for the networks (time-major rows).
 pub struct ChunkInputs {
     /// `[(T + 1) · nc, 4, 42, 42]` every observation of the chunk, without autodiff.
     pub frames: Tensor<4>,
@@ -64,27 +98,26 @@ pub struct ChunkInputs {
 }
 
 impl ChunkInputs {
-    /// The chunk of envs `n0 .. n0 + nc` of the rollout `r` with episode structure `ep`.
-    pub fn narrow(r: &Rollout, ep: &Episodes, n0: usize, nc: usize) -> ChunkInputs {
+    /// The envs `envs` of the rollout `r` with episode structure `ep`.
+    pub fn of(r: &Rollout, ep: &Episodes, envs: &Envs) -> ChunkInputs {
         let [t_len, _] = r.actions.dims();
         let dev = r.rewards.device();
+        let nc = envs.len();
         let rows = t_len * nc;
-        let cols = |x: &Tensor<2>| x.clone().narrow(1, n0, nc);
+        let cols = |x: &Tensor<2>| envs.take(x.clone(), 1);
         ChunkInputs {
             frames: unpack(
-                r.obs
-                    .clone()
-                    .narrow(1, n0, nc)
+                envs.take(r.obs.clone(), 1)
                     .reshape([(t_len + 1) * nc, OBS_WORDS])
                     .without_autodiff(),
             ),
-            actions: r.actions.clone().narrow(1, n0, nc).reshape([rows]),
+            actions: envs.take(r.actions.clone(), 1).reshape([rows]),
             mask: cols(&ep.in_episode).reshape([rows]),
             state: PolicyState {
                 lstm: r.initial_state.lstm.as_ref().map(|(h, c)| {
                     (
-                        h.clone().narrow(0, n0, nc).without_autodiff(),
-                        c.clone().narrow(0, n0, nc).without_autodiff(),
+                        envs.take(h.clone(), 0).without_autodiff(),
+                        envs.take(c.clone(), 0).without_autodiff(),
                     )
                 }),
             },

@@ -42,39 +42,44 @@ struct Header {
     tensors: Vec<TensorEntry>,
 }
 
-fn f32_values(t: Tensor<1>, what: &str) -> Result<Vec<f32>> {
-    t.into_data()
+/// A flat device tensor as a named checkpoint entry (its read-back error names `path`).
+fn flat_param(path: String, t: &Tensor<1>) -> Result<NamedParam> {
+    let values = t
+        .clone()
+        .into_data()
         .try_into_vec_as::<f32>()
-        .map_err(|e| Error::Usage(format!("reading {what}: {e:?}")))
+        .map_err(|e| Error::Usage(format!("reading {path}: {e:?}")))?;
+    Ok(NamedParam {
+        path,
+        shape: vec![values.len()],
+        values,
+    })
+}
+
+/// A checkpoint entry's values as a flat tensor on `device`.
+fn flat_tensor(values: Vec<f32>, device: &Device) -> Tensor<1> {
+    let n = values.len();
+    Tensor::from_data(TensorData::new(values, [n]), (device, DType::F32))
 }
 
 fn norm_params(l: &Learner) -> Result<Vec<NamedParam>> {
-    let mut out = Vec::new();
     let n = &l.norm;
-    let mut push = |name: &str, t: &Tensor<1>| -> Result<()> {
-        let values = f32_values(t.clone(), name)?;
-        out.push(NamedParam {
-            path: name.to_string(),
-            shape: vec![values.len()],
-            values,
-        });
-        Ok(())
-    };
+    let mut out = Vec::new();
     if let Some(r) = &n.ret {
-        push("norm/ret", r)?;
+        out.push(flat_param("norm/ret".into(), r)?);
     }
-    push("norm/mean", &n.mean)?;
-    push("norm/var", &n.var)?;
+    out.push(flat_param("norm/mean".into(), &n.mean)?);
+    out.push(flat_param("norm/var".into(), &n.var)?);
     Ok(out)
 }
 
 fn restore_norm(l: &mut Learner, tensors: &[NamedParam], count: f64) {
     let dev = l.device.clone();
     let get = |name: &str| {
-        tensors.iter().find(|t| t.path == name).map(|t| {
-            let n = t.values.len();
-            Tensor::<1>::from_data(TensorData::new(t.values.clone(), [n]), (&dev, DType::F32))
-        })
+        tensors
+            .iter()
+            .find(|t| t.path == name)
+            .map(|t| flat_tensor(t.values.clone(), &dev))
     };
     l.norm.ret = get("norm/ret");
     if let Some(m) = get("norm/mean") {
@@ -90,16 +95,7 @@ fn adam_params(adam: &Adam, prefix: &str) -> Result<Vec<NamedParam>> {
     let mut out = Vec::new();
     for (kind, map) in [("m", &adam.m), ("v", &adam.v)] {
         for (path, t) in map {
-            let values = t
-                .clone()
-                .into_data()
-                .try_into_vec_as::<f32>()
-                .map_err(|e| Error::Usage(format!("reading optimiser state {path}: {e:?}")))?;
-            out.push(NamedParam {
-                path: format!("{prefix}/{kind}/{path}"),
-                shape: vec![values.len()],
-                values,
-            });
+            out.push(flat_param(format!("{prefix}/{kind}/{path}"), t)?);
         }
     }
     Ok(out)
@@ -198,11 +194,7 @@ fn restore_adam(adam: &mut Adam, tensors: &[NamedParam], prefix: &str, step: u64
     adam.v.clear();
     for (kind, map) in [("m", &mut adam.m), ("v", &mut adam.v)] {
         for t in strip(tensors, &format!("{prefix}/{kind}")) {
-            let n = t.values.len();
-            map.insert(
-                t.path,
-                Tensor::from_data(TensorData::new(t.values, [n]), (device, DType::F32)),
-            );
+            map.insert(t.path, flat_tensor(t.values, device));
         }
     }
 }
