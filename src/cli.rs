@@ -204,6 +204,9 @@ pub struct LearnerArgs {
     /// PPO: minibatches per epoch, each a set of whole env sequences (at most --envs) [4].
     #[arg(long)]
     pub minibatches: Option<usize>,
+    /// PPO: the curiosity network trains in the first N epochs only; 0: all [fast 1, else 0].
+    #[arg(long)]
+    pub icm_epochs: Option<usize>,
     /// PPO: clip ε of the probability ratio [fast 0.1, else 0.2].
     #[arg(long, allow_negative_numbers = true)]
     pub clip_coef: Option<f32>,

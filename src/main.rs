@@ -120,6 +120,7 @@ fn learner_config(a: &cli::LearnerArgs, env: EnvKind) -> Result<gpucur::algo::Le
         algo,
         epochs,
         minibatches,
+        icm_epochs,
         clip_coef,
         clip_vloss,
         norm_adv,

@@ -59,6 +59,11 @@ impl Grads {
         Grads { map: c.out }
     }
 
+    /// No gradient at all.
+    pub fn is_empty(&self) -> bool {
+        self.map.is_empty()
+    }
+
     /// Add `other` (gradient accumulation over chunks of a batch).
     pub fn accumulate(&mut self, other: Grads) {
         for (k, g) in other.map {

@@ -199,6 +199,10 @@ pub struct LearnerConfig {
     /// PPO: minibatches per epoch, each a set of whole env sequences (with their LSTM start
     /// states), so at most the number of envs [4].
     pub minibatches: usize,
+    /// PPO: the curiosity network trains in the first `icm_epochs` epochs only; 0: in all of
+    /// them. The reference code's ICM takes one gradient step per transition, as 1 does here,
+    /// and each epoch it skips saves about a tenth of the update's time [0; fast: 1].
+    pub icm_epochs: usize,
     /// PPO: clip ε of the probability ratio [0.2; fast: 0.1].
     pub clip_coef: f32,
     /// PPO: clip the value loss around the rollout's values with the same ε [false].
@@ -274,6 +278,7 @@ impl LearnerConfig {
             algo: Algo::A2c,
             epochs: 4,
             minibatches: 4,
+            icm_epochs: 0,
             clip_coef: 0.2,
             clip_vloss: false,
             norm_adv: false,
@@ -455,6 +460,16 @@ impl LearnerConfig {
     }
 
     /// Minibatches per PPO epoch for `num_envs` envs when the user does not set them: at least
+    /// `minibatches`, one per [`ENVS_PER_MINIBATCH`] envs beyond that (optimiser steps grow with
+    /// the batch instead of one step covering 4096 envs), and at most one per env.
+    pub fn curiosity_epochs(&self) -> usize {
+        match self.icm_epochs {
+            0 => self.epochs,
+            k => k.min(self.epochs),
+        }
+    }
+
+    /// PPO's minibatches per epoch for a batch of `num_envs` envs: at least the configured
     /// `minibatches`, one per [`ENVS_PER_MINIBATCH`] envs beyond that (optimiser steps grow with
     /// the batch instead of one step covering 4096 envs), and at most one per env.
     pub fn minibatches_for(&self, num_envs: usize) -> usize {

@@ -100,7 +100,9 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
             (&dev, DType::I32),
         )
     };
+    let cur_epochs = cfg.curiosity_epochs();
     for epoch in 0..cfg.epochs {
+        let train_curiosity = epoch < cur_epochs;
         for mb in env_minibatches(l.seed, l.updates, epoch, n, cfg.minibatches) {
             let m = mb.len();
             let mb_envs = Envs::Index(idx_tensor(&mb));
@@ -160,24 +162,30 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
                 let mut loss = (ps.policy.clone() + value.clone().mul_scalar(cfg.value_coef)
                     - ps.entropy.clone().mul_scalar(cfg.entropy_coef))
                 .mul_scalar(cfg.policy_weight * inv_rows);
-                let net = CuriosityNet::of(l.icm.as_ref(), l.pixels.as_ref(), None);
-                let cur = curiosity(&net, &cfg, frames, mc, rows, actions, mask, l.num_actions);
-                if let Some(c) = cur.loss {
-                    loss = loss + (c * inv_count.clone()).mul_scalar(cfg.icm_scale);
-                }
-                let loss = loss.mul_scalar(cfg.loss_scale);
                 let det = |x: Tensor<1>| x.detach().without_autodiff();
-                sums.push(vec![
-                    (col::TOTAL, det(loss.clone())),
+                let mut row = vec![
                     (col::POLICY, det(ps.policy)),
                     (col::VALUE, det(value)),
                     (col::ENTROPY, det(ps.entropy)),
-                    (col::INVERSE, det(cur.inverse)),
-                    (col::FORWARD, det(cur.forward)),
-                    (col::CORRECT, det(cur.correct)),
                     (col::APPROX_KL, det(ps.approx_kl)),
                     (col::CLIPPED, det(ps.clipped)),
-                ]);
+                ];
+                if train_curiosity {
+                    let net = CuriosityNet::of(l.icm.as_ref(), l.pixels.as_ref(), None);
+                    let cur =
+                        curiosity(&net, &cfg, frames, mc, rows, actions, mask, l.num_actions);
+                    if let Some(c) = cur.loss {
+                        loss = loss + (c * inv_count.clone()).mul_scalar(cfg.icm_scale);
+                    }
+                    row.extend([
+                        (col::INVERSE, det(cur.inverse)),
+                        (col::FORWARD, det(cur.forward)),
+                        (col::CORRECT, det(cur.correct)),
+                    ]);
+                }
+                let loss = loss.mul_scalar(cfg.loss_scale);
+                row.push((col::TOTAL, det(loss.clone())));
+                sums.push(row);
                 let grads = loss.backward();
                 l.collect_grads(&grads, &mut g_policy, &mut g_icm);
             }
@@ -219,7 +227,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
     ])?;
     let tn = (t_len * n) as f64;
     let passes = tn * cfg.epochs as f64;
-    let count = (extra[0] as f64).max(1.0) * cfg.epochs as f64;
+    let count = (extra[0] as f64).max(1.0) * cur_epochs as f64;
     let stats = UpdateStats {
         total_loss: (c[col::TOTAL] / steps as f64) as f32,
         policy_loss: (c[col::POLICY] / passes) as f32,

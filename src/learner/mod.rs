@@ -247,6 +247,10 @@ impl Learner {
     pub(crate) fn adam_step(&mut self, g_policy: &Grads, g_icm: &Grads, lr: f64) {
         let policy = self.policy.clone();
         self.policy = self.adam_policy.step(policy, g_policy, lr);
+        if g_icm.is_empty() {
+            // A PPO epoch past `icm_epochs`: the curiosity network sat this minibatch out.
+            return;
+        }
         if let Some(icm) = self.icm.take() {
             self.icm = Some(self.adam_icm.step(icm, g_icm, lr));
         }

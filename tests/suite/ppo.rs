@@ -424,3 +424,56 @@ fn ppo_learns_a_contextual_bandit() {
         );
     }
 }
+
+#[test]
+fn icm_epochs_limits_the_curiosity_network_to_the_first_epochs() {
+    // The ICM's gradients do not depend on the policy, and epoch 0's minibatches do not depend
+    // on the epoch count: with `icm_epochs 1`, the ICM after a 3-epoch update equals the ICM
+    // after a 1-epoch update, bit for bit, while the policy trains on all 3 epochs.
+    let dev = flex();
+    let (t_len, n) = (4usize, 4usize);
+    let learner = |epochs: usize, icm_epochs: usize| {
+        let mut cfg = ppo_cfg(Curiosity::Icm, PolicyKind::Ff);
+        cfg.epochs = epochs;
+        cfg.minibatches = 2;
+        cfg.icm_epochs = icm_epochs;
+        Learner::new(cfg, 4, dev.clone(), 9).unwrap()
+    };
+    let frames: Vec<Vec<u8>> = (0..=t_len).map(|t| noise_bytes(n, 40 + t as u32)).collect();
+    let k = t_len * n;
+    let r = |l: &Learner| {
+        rollout_from(
+            l,
+            &frames,
+            (0..k).map(|i| (i % 4) as i32).collect(),
+            (0..k).map(|i| (i % 7 == 0) as i32 as f32).collect(),
+            vec![0; k],
+            vec![0; k],
+            n,
+        )
+    };
+    let icm = |l: &Learner| -> Vec<Vec<f32>> {
+        gpucur::model::params::flat_params(l.icm().unwrap())
+            .into_iter()
+            .map(|(_, _, t)| f32s(t))
+            .collect()
+    };
+    let policy = |l: &Learner| -> Vec<Vec<f32>> {
+        gpucur::model::params::flat_params(l.policy())
+            .into_iter()
+            .map(|(_, _, t)| f32s(t))
+            .collect()
+    };
+    let (mut one, mut three, mut all) = (learner(1, 0), learner(3, 1), learner(3, 0));
+    let before = icm(&one);
+    let s1 = one.update(&r(&one)).unwrap();
+    let s3 = three.update(&r(&three)).unwrap();
+    all.update(&r(&all)).unwrap();
+    assert_ne!(icm(&one), before, "the ICM trained");
+    assert_eq!(icm(&three), icm(&one), "icm_epochs 1: the ICM saw epoch 0 only");
+    assert_ne!(icm(&all), icm(&one), "icm_epochs 0: the ICM trains in every epoch");
+    assert_ne!(policy(&three), policy(&one), "the policy trained on all three epochs");
+    // The ICM's statistics are means over the epochs it trained in.
+    assert_eq!(s3.inverse_loss, s1.inverse_loss);
+    assert_eq!(s3.forward_loss, s1.forward_loss);
+}
