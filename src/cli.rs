@@ -223,6 +223,9 @@ pub struct LearnerArgs {
     /// [fast true, else false].
     #[arg(long)]
     pub int_reward_norm: Option<bool>,
+    /// The intrinsic-reward normaliser's memory in transitions; 0: all [fast 100000, else 0].
+    #[arg(long)]
+    pub int_norm_window: Option<u64>,
     /// Weight of the extrinsic reward (one value head) or advantage (two) [fast 2, else 1].
     #[arg(long, allow_negative_numbers = true)]
     pub ext_coef: Option<f32>,

@@ -126,6 +126,7 @@ fn learner_config(a: &cli::LearnerArgs, env: EnvKind) -> Result<gpucur::algo::Le
         norm_adv,
         anneal_lr,
         int_reward_norm,
+        int_norm_window,
         ext_coef,
         int_coef,
         int_episodic,

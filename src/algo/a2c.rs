@@ -137,7 +137,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         ]);
     }
     if let Some(p) = pending {
-        l.norm.commit(p);
+        l.norm.commit(p, cfg.int_norm_window);
     }
     let norm_p = g_policy.clip_global_norm(cfg.grad_clip);
     let norm_i = g_icm.clip_global_norm(cfg.grad_clip);

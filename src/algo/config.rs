@@ -214,6 +214,10 @@ pub struct LearnerConfig {
     /// Divide intrinsic rewards by the running std of their discounted sum (RND,
     /// large-scale-curiosity) [false; fast: true].
     pub int_reward_norm: bool,
+    /// The normaliser's memory in transitions: its moments weigh at most this many values, so
+    /// the first rewards of untrained networks fade; 0: every value ever seen (RND's
+    /// `RunningMeanStd`) [0; fast: 100000].
+    pub int_norm_window: u64,
     /// Weight of the extrinsic reward (one head) or advantage (two heads) [1; fast: 2].
     pub ext_coef: f32,
     /// Weight of the intrinsic reward (one head) or advantage (two heads) [1; fast: 0.1].
@@ -284,6 +288,7 @@ impl LearnerConfig {
             norm_adv: false,
             anneal_lr: false,
             int_reward_norm: false,
+            int_norm_window: 0,
             ext_coef: 1.0,
             int_coef: 1.0,
             int_episodic: true,
@@ -297,6 +302,7 @@ impl LearnerConfig {
                 clip_coef: 0.1,
                 norm_adv: true,
                 int_reward_norm: true,
+                int_norm_window: 100_000,
                 ext_coef: 2.0,
                 // At 1 the normalised bonus drove the policy onto turning in place (maze dense,
                 // seed 0: 84% turns at 115k steps, success below random); at 0.1 it explores

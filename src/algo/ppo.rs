@@ -172,8 +172,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
                 ];
                 if train_curiosity {
                     let net = CuriosityNet::of(l.icm.as_ref(), l.pixels.as_ref(), None);
-                    let cur =
-                        curiosity(&net, &cfg, frames, mc, rows, actions, mask, l.num_actions);
+                    let cur = curiosity(&net, &cfg, frames, mc, rows, actions, mask, l.num_actions);
                     if let Some(c) = cur.loss {
                         loss = loss + (c * inv_count.clone()).mul_scalar(cfg.icm_scale);
                     }
@@ -297,7 +296,7 @@ fn rollout_pass(
     let raw = Tensor::cat(raws, 1);
     let int = if cfg.int_reward_norm {
         let p = observe_intrinsic(&mut l.norm, &cfg, raw.clone(), ep.dones.clone(), 0, n, None);
-        l.norm.commit(p);
+        l.norm.commit(p, cfg.int_norm_window);
         raw.clone() * l.norm.scale().reshape([1, 1])
     } else {
         raw.clone()

@@ -12,6 +12,11 @@
 //! var'  = (var · c + var_b · c_b + δ² · c · c_b / c') / c'
 //! ```
 //!
+//! With a window `W > 0` the running moments weigh at most `W` values: before each merge the
+//! count is capped at `W`, so older batches fade geometrically (an exponential average with
+//! weight `c_b / (W + c_b)` per batch). The ICM's first rewards, from untrained networks, are
+//! 10-100× its later ones; without a window they set the std for millions of steps.
+//!
 //! Everything but the count stays on the learner's device (no read-back per update); the batch
 //! moments are taken around the running mean, which keeps them accurate in `f32`. The state is
 //! part of the learner's checkpoint, so a resumed run divides by exactly the same numbers.
@@ -120,12 +125,18 @@ impl RewardNorm {
         }
     }
 
-    /// Merge a batch's moments into the running ones.
-    pub fn commit(&mut self, p: Pending) {
+    /// Merge a batch's moments into the running ones, which weigh at most `window` values
+    /// (0: all of them).
+    pub fn commit(&mut self, p: Pending, window: u64) {
         if p.count == 0.0 {
             return;
         }
-        let (c, cb) = (self.count, p.count);
+        let c = if window > 0 {
+            self.count.min(window as f64)
+        } else {
+            self.count
+        };
+        let cb = p.count;
         let tot = c + cb;
         // Moments of the batch around the running mean m: d = mean_b − m, var_b = E[(q−m)²] − d².
         let d = p.sum.div_scalar(cb as f32);

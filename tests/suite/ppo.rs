@@ -286,7 +286,7 @@ fn reward_normaliser_matches_a_direct_computation() {
             } else {
                 norm.observe(t2(b), reset, 0.9, 0, n, None)
             };
-            norm.commit(p);
+            norm.commit(p, 0);
             let (mean, var) = direct_moments(&batches[..=k], &resets[..=k], t_len, n, 0.9);
             let got_mean = f32s(norm.mean.clone())[0] as f64;
             let got_var = f32s(norm.var.clone())[0] as f64;
@@ -299,6 +299,54 @@ fn reward_normaliser_matches_a_direct_computation() {
             assert!((scale - 1.0 / var.sqrt()).abs() < 1e-3 * scale);
             assert_eq!(norm.count, ((k + 1) * t_len * n) as f64);
         }
+    }
+}
+
+#[test]
+fn a_windowed_normaliser_weighs_at_most_its_window() {
+    // Direct computation: each value carries a weight; before a batch merges, the weights of
+    // what was seen are scaled so that they sum to at most the window; the batch's weigh 1.
+    let dev = flex();
+    let (t_len, n, window) = (7usize, 5usize, 50u64);
+    let t2 = |v: &[f32]| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [t_len, n]), &dev);
+    let mut norm = RewardNorm::new(&dev);
+    let mut q = vec![0f64; n];
+    let mut seen: Vec<(f64, f64)> = Vec::new();
+    for b in 0..4u32 {
+        // A large first batch, as from untrained networks, then small ones.
+        let scale = if b == 0 { 100.0 } else { 1.0 };
+        let raw: Vec<f32> = (0..t_len * n)
+            .map(|i| {
+                let u = gpucur::env::rng::rng_u32(gpucur::env::rng::rng_key(b, 7, 7, 7), i as u32);
+                scale * ((u % 1000) as f32 / 1000.0 + 0.5)
+            })
+            .collect();
+        let p = norm.observe(t2(&raw), None, 0.9, 0, n, None);
+        norm.commit(p, window);
+        let total: f64 = seen.iter().map(|x| x.1).sum();
+        if total > window as f64 {
+            seen.iter_mut().for_each(|x| x.1 *= window as f64 / total);
+        }
+        for t in 0..t_len {
+            for e in 0..n {
+                q[e] = 0.9 * q[e] + raw[t * n + e] as f64;
+                seen.push((q[e], 1.0));
+            }
+        }
+        let w: f64 = seen.iter().map(|x| x.1).sum();
+        let mean = seen.iter().map(|x| x.0 * x.1).sum::<f64>() / w;
+        let var = seen.iter().map(|x| (x.0 - mean).powi(2) * x.1).sum::<f64>() / w;
+        let got_mean = f32s(norm.mean.clone())[0] as f64;
+        let got_var = f32s(norm.var.clone())[0] as f64;
+        assert!(
+            (got_mean - mean).abs() < 1e-4 * mean.abs(),
+            "batch {b}: {got_mean} vs {mean}"
+        );
+        assert!(
+            (got_var - var).abs() < 1e-3 * var,
+            "batch {b}: {got_var} vs {var}"
+        );
+        assert!((norm.count - w).abs() < 1e-9, "{} vs {w}", norm.count);
     }
 }
 
@@ -470,9 +518,21 @@ fn icm_epochs_limits_the_curiosity_network_to_the_first_epochs() {
     let s3 = three.update(&r(&three)).unwrap();
     all.update(&r(&all)).unwrap();
     assert_ne!(icm(&one), before, "the ICM trained");
-    assert_eq!(icm(&three), icm(&one), "icm_epochs 1: the ICM saw epoch 0 only");
-    assert_ne!(icm(&all), icm(&one), "icm_epochs 0: the ICM trains in every epoch");
-    assert_ne!(policy(&three), policy(&one), "the policy trained on all three epochs");
+    assert_eq!(
+        icm(&three),
+        icm(&one),
+        "icm_epochs 1: the ICM saw epoch 0 only"
+    );
+    assert_ne!(
+        icm(&all),
+        icm(&one),
+        "icm_epochs 0: the ICM trains in every epoch"
+    );
+    assert_ne!(
+        policy(&three),
+        policy(&one),
+        "the policy trained on all three epochs"
+    );
     // The ICM's statistics are means over the epochs it trained in.
     assert_eq!(s3.inverse_loss, s1.inverse_loss);
     assert_eq!(s3.forward_loss, s1.forward_loss);
