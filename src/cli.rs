@@ -25,6 +25,48 @@ pub enum Command {
     Train(Box<TrainArgs>),
     /// Run a trained policy (or a random one) for a number of episodes, without learning.
     Eval(EvalArgs),
+    /// Run one of the paper's experiments: train and evaluate every arm × seed, then summarise.
+    Experiment(ExperimentArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ExperimentArgs {
+    /// The experiment: fig5-dense, fig5-sparse, fig5-very-sparse, fig6-noise, noise-sanity,
+    /// fig8-coverage, fig9-transfer, table1-mario (--list says what each runs).
+    #[arg(required_unless_present = "list")]
+    pub name: Option<String>,
+    /// Show every experiment with its arms, default budget and the paper's figure.
+    #[arg(long)]
+    pub list: bool,
+    /// Seeds per arm (0 .. N-1).
+    #[arg(long, default_value_t = 3)]
+    pub seeds: u32,
+    /// Agent steps of a full arm: 20M, 1.5M, 500k [the experiment's, the paper's where it
+    /// gives one]; arms with a share of the budget (pre-training) scale with it.
+    #[arg(long)]
+    pub steps: Option<String>,
+    /// Only these arms (comma-separated), with the arms they need [all].
+    #[arg(long, value_delimiter = ',')]
+    pub arms: Vec<String>,
+    /// Runs at a time; the CPU threads are split between them.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// auto, wgpu or cpu, for every train and eval.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+    /// Parent of the run directories and the summary [results/NAME].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Episodes of each final evaluation.
+    #[arg(long, default_value_t = 400)]
+    pub eval_episodes: usize,
+    /// Print the runs and the commands each still needs, and run nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// `gpucur train` flags for every trained arm, after `--` (e.g. `-- --channels 16 --envs
+    /// 16`); --seed, --steps, --out, --resume, --init and --backend are the experiment's.
+    #[arg(last = true)]
+    pub train_flags: Vec<String>,
 }
 
 #[derive(Debug, Subcommand)]

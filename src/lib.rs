@@ -20,12 +20,14 @@
 //! - [`learner`]: the [`learner::Learner`] the training loop drives (`act`, `update`,
 //!   checkpoints).
 //! - [`bench`]: the measurements behind `gpucur bench`.
+//! - [`experiment`]: the paper's experiments as plans of runs, and their summaries.
 
 pub mod algo;
 pub mod bench;
 pub mod env;
 pub mod error;
 pub mod eval;
+pub mod experiment;
 pub mod gpu;
 pub mod interop;
 pub mod learner;

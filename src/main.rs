@@ -2,6 +2,7 @@
 //! printed with their context and the process exits with status 1 (2 for usage errors).
 
 mod cli;
+mod experiment_cmd;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -36,6 +37,7 @@ fn run(cli: Cli, m: &ArgMatches) -> Result<()> {
         Command::Render(a) => render(a),
         Command::Train(a) => train(*a, &sub("train")),
         Command::Eval(a) => eval(a, &sub("eval")),
+        Command::Experiment(a) => experiment_cmd::experiment(a),
     }
 }
 

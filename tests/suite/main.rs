@@ -3,6 +3,7 @@
 //! when there is none.
 
 mod common;
+mod experiment;
 mod interop;
 mod layout;
 mod learner;
