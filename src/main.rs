@@ -389,6 +389,14 @@ fn eval(a: cli::EvalArgs, m: &ArgMatches) -> Result<()> {
     if let Some(v) = r.rooms_visited_mean {
         println!("rooms visited    {v:.2}");
     }
+    if let (Some(names), Some(visits)) = (&r.room_names, &r.room_visits) {
+        let per: Vec<String> = names
+            .iter()
+            .zip(visits)
+            .map(|(n, v)| format!("{n} {v}"))
+            .collect();
+        println!("room visits      {}", per.join(", "));
+    }
     if let (Some(m), Some(se), Some(b)) =
         (r.distance_mean, r.distance_stderr, r.distance_beyond_pct)
     {
