@@ -25,6 +25,9 @@ pub enum Command {
     Train(Box<TrainArgs>),
     /// Run a trained policy (or a random one) for a number of episodes, without learning.
     Eval(EvalArgs),
+    /// Where a policy goes: per-room visit shares and a position heat map on the top-down
+    /// map (maze), or a histogram of episode distances over the level (platformer), as a PNG.
+    Coverage(CoverageArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -405,6 +408,50 @@ pub struct BenchTrainArgs {
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
     pub backend: BackendChoice,
     /// One JSON object per row instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The policy that drives `coverage` and `video` (as `eval` picks it).
+#[derive(Debug, Args)]
+pub struct PolicyArgs {
+    /// A checkpoint file or a run directory (its latest checkpoint).
+    #[arg(long, required_unless_present = "random")]
+    pub checkpoint: Option<PathBuf>,
+    /// A uniformly random policy instead of a checkpoint.
+    #[arg(long, conflicts_with = "checkpoint")]
+    pub random: bool,
+    /// Take the most probable action instead of sampling.
+    #[arg(long)]
+    pub greedy: bool,
+    /// Action repeat (the paper tests without repeat: 1) [the run's].
+    #[arg(long)]
+    pub repeat: Option<u32>,
+    /// Seed of the episodes (eval's default, so the episodes are eval's).
+    #[arg(long, default_value_t = 1_000_003)]
+    pub seed: u32,
+    /// auto, wgpu or cpu.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+}
+
+#[derive(Debug, Args)]
+pub struct CoverageArgs {
+    #[command(flatten)]
+    pub policy: PolicyArgs,
+    /// Env settings; each given flag overrides the checkpoint run's own.
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Episodes to count.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: usize,
+    /// Envs run in parallel (each contributes an equal share of the episodes) [min(episodes, 32)].
+    #[arg(long)]
+    pub envs: Option<usize>,
+    /// Output PNG.
+    #[arg(long, default_value = "coverage.png")]
+    pub out: PathBuf,
+    /// Print the counts as one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
 }

@@ -20,6 +20,7 @@
 //! - [`learner`]: the [`learner::Learner`] the training loop drives (`act`, `update`,
 //!   checkpoints).
 //! - [`bench`]: the measurements behind `gpucur bench`.
+//! - [`viz`]: `gpucur coverage` and `gpucur video` (pictures of what a policy does).
 
 pub mod algo;
 pub mod bench;
@@ -31,6 +32,7 @@ pub mod interop;
 pub mod learner;
 pub mod model;
 pub mod train;
+pub mod viz;
 
 pub use error::{Error, Result};
 

@@ -36,6 +36,7 @@ fn run(cli: Cli, m: &ArgMatches) -> Result<()> {
         Command::Render(a) => render(a),
         Command::Train(a) => train(*a, &sub("train")),
         Command::Eval(a) => eval(a, &sub("eval")),
+        Command::Coverage(a) => coverage(a, &sub("coverage")),
     }
 }
 
@@ -306,25 +307,32 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
     }
 }
 
-fn eval(a: cli::EvalArgs, m: &ArgMatches) -> Result<()> {
-    let backend = Backend::resolve(a.backend, false)?;
-    let (policy, label, mut env) = if a.random {
+/// The policy of `--checkpoint PATH` or `--random`, its label, and the env it runs on: the
+/// checkpoint run's env with each env flag the user gave overriding it (or the flags alone
+/// with `--random`), and `--repeat` on top.
+fn load_policy(
+    checkpoint: Option<&std::path::Path>,
+    random: bool,
+    greedy: bool,
+    repeat: Option<u32>,
+    flags: &cli::EnvArgs,
+    backend: &Backend,
+    m: &ArgMatches,
+) -> Result<(gpucur::eval::EvalPolicy, String, gpucur::env::EnvConfig)> {
+    let (policy, label, mut env) = if random {
         (
             gpucur::eval::EvalPolicy::Random,
             "random".to_string(),
-            a.env.to_config(),
+            flags.to_config(),
         )
     } else {
-        let path = a
-            .checkpoint
-            .as_ref()
-            .expect("clap requires --checkpoint without --random");
+        let path = checkpoint.expect("clap requires --checkpoint without --random");
         let ckpt = run_dir::resolve_checkpoint(path)?;
         let c = Container::read(&ckpt)?;
         let cfg = gpucur::train::trainer::load_config(&c, &ckpt)?;
-        let device = gpucur::train::trainer::burn_device(&backend)?;
+        let device = gpucur::train::trainer::burn_device(backend)?;
         let learner = gpucur::train::trainer::load_learner(&c, &ckpt, device)?;
-        let flags = a.env.to_config();
+        let flags = flags.to_config();
         let mut env = if flags.kind != cfg.env.kind && !given(m, &["env"]).is_empty() {
             // Another game: start from its defaults, not the checkpoint's other-game settings.
             gpucur::env::EnvConfig {
@@ -352,15 +360,29 @@ fn eval(a: cli::EvalArgs, m: &ArgMatches) -> Result<()> {
         (
             gpucur::eval::EvalPolicy::Learner {
                 learner: Box::new(learner),
-                greedy: a.greedy,
+                greedy,
             },
             format!("checkpoint {}", ckpt.display()),
             env,
         )
     };
-    if let Some(r) = a.repeat {
+    if let Some(r) = repeat {
         env.action_repeat = Some(r);
     }
+    Ok((policy, label, env))
+}
+
+fn eval(a: cli::EvalArgs, m: &ArgMatches) -> Result<()> {
+    let backend = Backend::resolve(a.backend, false)?;
+    let (policy, label, env) = load_policy(
+        a.checkpoint.as_deref(),
+        a.random,
+        a.greedy,
+        a.repeat,
+        &a.env,
+        &backend,
+        m,
+    )?;
     let envs = a.envs.unwrap_or(a.episodes.min(32));
     let r = gpucur::eval::evaluate(&policy, label, &env, &backend, a.episodes, envs, a.seed)?;
     if a.json {
@@ -604,5 +626,56 @@ fn render(a: cli::RenderArgs) -> Result<()> {
     gpucur::env::render_episode(&cfg, &backend, a.seed, a.steps, &a.out)
         .with_context(|| format!("rendering into {}", a.out.display()))?;
     println!("wrote {}", a.out.display());
+    Ok(())
+}
+
+fn coverage(a: cli::CoverageArgs, m: &ArgMatches) -> Result<()> {
+    if a.episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    let p = &a.policy;
+    let backend = Backend::resolve(p.backend, false)?;
+    let (policy, label, env) = load_policy(
+        p.checkpoint.as_deref(),
+        p.random,
+        p.greedy,
+        p.repeat,
+        &a.env,
+        &backend,
+        m,
+    )?;
+    let spec = gpucur::viz::RunSpec {
+        policy: &policy,
+        label,
+        cfg: &env,
+        backend: &backend,
+        episodes: a.episodes,
+        envs: a.envs.unwrap_or(a.episodes.min(32)),
+        seed: p.seed,
+    };
+    let cov = gpucur::viz::coverage::coverage(&spec)?;
+    cov.draw(&env)?
+        .save(&a.out)
+        .with_context(|| format!("writing {}", a.out.display()))?;
+    let s = cov.summary();
+    if a.json {
+        println!("{}", serde_json::to_string(&s)?);
+    } else {
+        println!("policy           {}", s.report.policy);
+        println!("env / task       {} / {}", s.report.env, s.report.task);
+        println!("episodes         {}", s.report.episodes);
+        println!("success rate     {:.3}", s.report.success_rate);
+        if let (Some(names), Some(visits)) = (&s.area_names, &s.area_visits) {
+            println!("{:<12} {:>8} {:>7}", "area", "episodes", "share");
+            let n = s.report.episodes.max(1) as f64;
+            for (name, v) in names.iter().zip(visits) {
+                println!("{name:<12} {v:>8} {:>6.1}%", 100.0 * *v as f64 / n);
+            }
+        }
+        if let (Some(bin), Some(hist)) = (s.distance_bin, &s.distance_hist) {
+            println!("distance histogram (bins of {bin} px, from 0): {hist:?}");
+        }
+    }
+    eprintln!("wrote {}", a.out.display());
     Ok(())
 }
