@@ -28,6 +28,9 @@ pub enum Command {
     /// Where a policy goes: per-room visit shares and a position heat map on the top-down
     /// map (maze), or a histogram of episode distances over the level (platformer), as a PNG.
     Coverage(CoverageArgs),
+    /// An animated GIF of a policy's episodes: the agent's view beside the map with the
+    /// trajectory so far.
+    Video(VideoArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -454,4 +457,25 @@ pub struct CoverageArgs {
     /// Print the counts as one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct VideoArgs {
+    #[command(flatten)]
+    pub policy: PolicyArgs,
+    /// Env settings; each given flag overrides the checkpoint run's own.
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Episodes to record (one after another, one env).
+    #[arg(long, default_value_t = 1)]
+    pub episodes: usize,
+    /// Stop after this many agent steps in all [no limit].
+    #[arg(long)]
+    pub max_steps: Option<usize>,
+    /// Milliseconds each frame (one agent step) is shown, in steps of 10.
+    #[arg(long, default_value_t = 100)]
+    pub frame_ms: u32,
+    /// Output GIF.
+    #[arg(long, default_value = "episode.gif")]
+    pub out: PathBuf,
 }

@@ -37,6 +37,7 @@ fn run(cli: Cli, m: &ArgMatches) -> Result<()> {
         Command::Train(a) => train(*a, &sub("train")),
         Command::Eval(a) => eval(a, &sub("eval")),
         Command::Coverage(a) => coverage(a, &sub("coverage")),
+        Command::Video(a) => video(a, &sub("video")),
     }
 }
 
@@ -677,5 +678,46 @@ fn coverage(a: cli::CoverageArgs, m: &ArgMatches) -> Result<()> {
         }
     }
     eprintln!("wrote {}", a.out.display());
+    Ok(())
+}
+
+fn video(a: cli::VideoArgs, m: &ArgMatches) -> Result<()> {
+    if a.episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    if a.max_steps == Some(0) {
+        bail!("--max-steps must be at least 1");
+    }
+    let p = &a.policy;
+    let backend = Backend::resolve(p.backend, false)?;
+    let (policy, label, env) = load_policy(
+        p.checkpoint.as_deref(),
+        p.random,
+        p.greedy,
+        p.repeat,
+        &a.env,
+        &backend,
+        m,
+    )?;
+    let spec = gpucur::viz::RunSpec {
+        policy: &policy,
+        label,
+        cfg: &env,
+        backend: &backend,
+        episodes: a.episodes,
+        envs: 1,
+        seed: p.seed,
+    };
+    let s = gpucur::viz::video::record(&spec, a.max_steps, a.frame_ms, &a.out)
+        .with_context(|| format!("writing {}", a.out.display()))?;
+    println!(
+        "wrote {} ({} frames of {}x{}, {} episodes finished, {} bytes)",
+        a.out.display(),
+        s.frames,
+        s.width,
+        s.height,
+        s.episodes,
+        s.bytes
+    );
     Ok(())
 }

@@ -8,10 +8,13 @@
 //!
 //! - [`draw`]: colour scales, a built-in digit font, arrows, colour bars.
 //! - [`coverage`]: per-room visit counts, the position heat map and their pictures.
-//! - [`video`]: GIF episodes (the `gif` crate, a fixed palette, changed rectangles only).
+//! - [`video`]: GIF episodes.
+//! - [`gifenc`]: the GIF writer (the `gif` crate, a fixed palette, changed rectangles only).
 
 pub mod coverage;
 pub mod draw;
+pub mod gifenc;
+pub mod video;
 
 use crate::env::EnvConfig;
 use crate::eval::EvalPolicy;

@@ -18,3 +18,4 @@ mod platformer_twin;
 mod ppo;
 mod rng;
 mod train;
+mod viz;
