@@ -335,7 +335,7 @@ pub fn drive(
             step: steps,
             quota: &quota,
         })?;
-        if steps % cap == 0 || flow.is_break() {
+        if steps.is_multiple_of(cap) || flow.is_break() {
             for s in d.env.take_finished()? {
                 let e = s.env as usize;
                 if counted[e].len() < quota[e] {

@@ -77,7 +77,7 @@ pub enum Coverage {
     /// The maze.
     Maze(Box<MazeCoverage>),
     /// The platformer.
-    Platformer(PlatCoverage),
+    Platformer(Box<PlatCoverage>),
 }
 
 /// The numbers of a coverage run (`gpucur coverage --json`): eval's report plus the per-area
@@ -107,7 +107,7 @@ pub struct CoverageSummary {
 pub fn coverage(spec: &RunSpec) -> Result<Coverage> {
     match spec.cfg.kind {
         EnvKind::Maze => Ok(Coverage::Maze(Box::new(maze_coverage(spec)?))),
-        EnvKind::Platformer => Ok(Coverage::Platformer(plat_coverage(spec)?)),
+        EnvKind::Platformer => Ok(Coverage::Platformer(Box::new(plat_coverage(spec)?))),
     }
 }
 
