@@ -27,6 +27,12 @@ pub enum Command {
     Eval(EvalArgs),
     /// Run one of the paper's experiments: train and evaluate every arm × seed, then summarise.
     Experiment(ExperimentArgs),
+    /// Where a policy goes: per-room visit shares and a position heat map on the top-down
+    /// map (maze), or a histogram of episode distances over the level (platformer), as a PNG.
+    Coverage(CoverageArgs),
+    /// An animated GIF of a policy's episodes: the agent's view beside the map with the
+    /// trajectory so far.
+    Video(VideoArgs),
 }
 
 #[derive(Debug, Args)]
@@ -455,4 +461,69 @@ pub struct BenchTrainArgs {
     /// One JSON object per row instead of a table.
     #[arg(long)]
     pub json: bool,
+}
+
+/// The policy that drives `coverage` and `video` (as `eval` picks it).
+#[derive(Debug, Args)]
+pub struct PolicyArgs {
+    /// A checkpoint file or a run directory (its latest checkpoint).
+    #[arg(long, required_unless_present = "random")]
+    pub checkpoint: Option<PathBuf>,
+    /// A uniformly random policy instead of a checkpoint.
+    #[arg(long, conflicts_with = "checkpoint")]
+    pub random: bool,
+    /// Take the most probable action instead of sampling.
+    #[arg(long)]
+    pub greedy: bool,
+    /// Action repeat (the paper tests without repeat: 1) [the run's].
+    #[arg(long)]
+    pub repeat: Option<u32>,
+    /// Seed of the episodes (eval's default, so the episodes are eval's).
+    #[arg(long, default_value_t = 1_000_003)]
+    pub seed: u32,
+    /// auto, wgpu or cpu.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+}
+
+#[derive(Debug, Args)]
+pub struct CoverageArgs {
+    #[command(flatten)]
+    pub policy: PolicyArgs,
+    /// Env settings; each given flag overrides the checkpoint run's own.
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Episodes to count.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: usize,
+    /// Envs run in parallel (each contributes an equal share of the episodes) [min(episodes, 32)].
+    #[arg(long)]
+    pub envs: Option<usize>,
+    /// Output PNG.
+    #[arg(long, default_value = "coverage.png")]
+    pub out: PathBuf,
+    /// Print the counts as one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct VideoArgs {
+    #[command(flatten)]
+    pub policy: PolicyArgs,
+    /// Env settings; each given flag overrides the checkpoint run's own.
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Episodes to record (one after another, one env).
+    #[arg(long, default_value_t = 1)]
+    pub episodes: usize,
+    /// Stop after this many agent steps in all [no limit].
+    #[arg(long)]
+    pub max_steps: Option<usize>,
+    /// Milliseconds each frame (one agent step) is shown, in steps of 10.
+    #[arg(long, default_value_t = 100)]
+    pub frame_ms: u32,
+    /// Output GIF.
+    #[arg(long, default_value = "episode.gif")]
+    pub out: PathBuf,
 }

@@ -21,6 +21,7 @@
 //!   checkpoints).
 //! - [`bench`]: the measurements behind `gpucur bench`.
 //! - [`experiment`]: the paper's experiments as plans of runs, and their summaries.
+//! - [`viz`]: `gpucur coverage` and `gpucur video` (pictures of what a policy does).
 
 pub mod algo;
 pub mod bench;
@@ -33,6 +34,7 @@ pub mod interop;
 pub mod learner;
 pub mod model;
 pub mod train;
+pub mod viz;
 
 pub use error::{Error, Result};
 

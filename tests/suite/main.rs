@@ -19,3 +19,4 @@ mod platformer_twin;
 mod ppo;
 mod rng;
 mod train;
+mod viz;
