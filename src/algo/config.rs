@@ -303,6 +303,7 @@ impl LearnerConfig {
                 norm_adv: true,
                 int_reward_norm: true,
                 int_norm_window: 100_000,
+                icm_epochs: 1,
                 ext_coef: 2.0,
                 // At 1 the normalised bonus drove the policy onto turning in place (maze dense,
                 // seed 0: 84% turns at 115k steps, success below random); at 0.1 it explores
