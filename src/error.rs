@@ -49,6 +49,15 @@ pub enum Error {
     /// Training diverged (NaN or Inf).
     #[error("training diverged: {0}")]
     Diverged(String),
+    /// A run directory cannot be read as a run (no `config.json`, no metrics, a metric it
+    /// lacks), or a report about runs cannot be drawn.
+    #[error("{}: {msg}", path.display())]
+    Report {
+        /// The run directory, its file, or the report being written.
+        path: PathBuf,
+        /// What is wrong.
+        msg: String,
+    },
 }
 
 /// The library's result type.
@@ -75,6 +84,14 @@ impl Error {
         Error::Io {
             path: path.into(),
             source,
+        }
+    }
+
+    /// A report error about `path` (a run directory or an output file).
+    pub fn report(path: impl Into<PathBuf>, msg: impl Into<String>) -> Self {
+        Error::Report {
+            path: path.into(),
+            msg: msg.into(),
         }
     }
 

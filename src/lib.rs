@@ -20,6 +20,7 @@
 //! - [`learner`]: the [`learner::Learner`] the training loop drives (`act`, `update`,
 //!   checkpoints).
 //! - [`bench`]: the measurements behind `gpucur bench`.
+//! - [`report`]: learning curves of run directories (`gpucur plot`).
 
 pub mod algo;
 pub mod bench;
@@ -30,6 +31,7 @@ pub mod gpu;
 pub mod interop;
 pub mod learner;
 pub mod model;
+pub mod report;
 pub mod train;
 
 pub use error::{Error, Result};
