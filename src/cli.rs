@@ -25,6 +25,9 @@ pub enum Command {
     Train(Box<TrainArgs>),
     /// Run a trained policy (or a random one) for a number of episodes, without learning.
     Eval(EvalArgs),
+    /// Draw learning curves of run directories into a PNG: one line per group of runs (mean
+    /// over its seeds) with a shaded ± stderr band.
+    Plot(PlotArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -407,4 +410,37 @@ pub struct BenchTrainArgs {
     /// One JSON object per row instead of a table.
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// Run directories written by `gpucur train` (config.json + metrics.jsonl).
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    /// The metrics.jsonl key on the y axis (charts/success_rate, charts/rooms_visited,
+    /// charts/episodic_return, losses/entropy, ...).
+    #[arg(long, default_value = "charts/success_rate")]
+    pub metric: String,
+    /// Config keys that make a curve, comma-separated: short names (curiosity, task, algo,
+    /// policy, num_envs, ...) looked up in config.learner, config.env and config, or dotted
+    /// paths (config.learner.model.channels) [every key that differs between the runs
+    /// except the seed; one curve if only seeds differ].
+    #[arg(long, value_delimiter = ',')]
+    pub group_by: Vec<String>,
+    /// Window of the step grid in agent steps, e.g. 40k [the longest run's steps / 50,
+    /// rounded to 1, 2, 2.5 or 5 × 10^k].
+    #[arg(long)]
+    pub smooth: Option<String>,
+    /// Title [the metric and the window].
+    #[arg(long)]
+    pub title: Option<String>,
+    /// Width of the picture in pixels.
+    #[arg(long, default_value_t = 1200)]
+    pub width: u32,
+    /// Height of the picture in pixels.
+    #[arg(long, default_value_t = 720)]
+    pub height: u32,
+    /// Output PNG.
+    #[arg(long, default_value = "curves.png")]
+    pub out: PathBuf,
 }

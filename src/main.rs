@@ -36,6 +36,7 @@ fn run(cli: Cli, m: &ArgMatches) -> Result<()> {
         Command::Render(a) => render(a),
         Command::Train(a) => train(*a, &sub("train")),
         Command::Eval(a) => eval(a, &sub("eval")),
+        Command::Plot(a) => plot(a),
     }
 }
 
@@ -595,6 +596,37 @@ fn render(a: cli::RenderArgs) -> Result<()> {
     let backend = Backend::resolve(a.backend, true)?;
     gpucur::env::render_episode(&cfg, &backend, a.seed, a.steps, &a.out)
         .with_context(|| format!("rendering into {}", a.out.display()))?;
+    println!("wrote {}", a.out.display());
+    Ok(())
+}
+
+fn plot(a: cli::PlotArgs) -> Result<()> {
+    let smooth = a.smooth.as_deref().map(gpucur::bench::parse_count);
+    let opts = gpucur::report::PlotOptions {
+        metric: a.metric,
+        group_by: a.group_by,
+        smooth: smooth.transpose()?,
+        title: a.title,
+        size: (a.width, a.height),
+    };
+    let s = gpucur::report::plot_runs(&a.runs, &opts, &a.out)
+        .with_context(|| format!("plotting into {}", a.out.display()))?;
+    let window = gpucur::report::plot::format_steps(s.window as f64);
+    println!("{} in {window}-step windows:", s.metric);
+    for g in &s.groups {
+        let n = g.runs.len();
+        match g.last {
+            Some(p) => println!(
+                "  {}: {n} run(s); last window (to {} steps, {} run(s)): {:.4} ± {:.4}",
+                g.label,
+                gpucur::report::plot::format_steps(p.step),
+                p.runs,
+                p.mean,
+                p.stderr
+            ),
+            None => println!("  {}: {n} run(s); no values", g.label),
+        }
+    }
     println!("wrote {}", a.out.display());
     Ok(())
 }
