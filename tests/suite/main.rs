@@ -15,6 +15,7 @@ mod platformer_layout;
 mod platformer_level;
 mod platformer_script;
 mod platformer_twin;
+mod plot;
 mod ppo;
 mod rng;
 mod train;
