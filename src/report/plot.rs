@@ -160,7 +160,9 @@ pub fn plot_runs(runs: &[PathBuf], opts: &PlotOptions, out: &Path) -> Result<Plo
 }
 
 /// Draw `series` (a line per series through its means, a shaded band of ± stderr, a legend
-/// of labels with run counts) into the PNG `out`. The x axis starts at 0; the y range fits
+/// of labels with run counts) into the PNG `out`. A line is drawn faint between points where
+/// fewer than [`Series::runs`] runs have a value (a group whose seeds ran for different
+/// lengths, or windows where some runs ended no episode). The x axis starts at 0; the y range fits
 /// every band with 5% to spare.
 pub fn draw_curves(series: &[Series], chart: &Chart, out: &Path) -> Result<()> {
     let (w, h) = chart.size;
@@ -252,9 +254,15 @@ fn render(
             1 => format!("{} (1 run)", s.label),
             n => format!("{} ({n} runs)", s.label),
         };
-        ch.draw_series(LineSeries::new(line, c.stroke_width(2)))?
+        ch.draw_series(LineSeries::new(line, c.mix(0.4).stroke_width(2)))?
             .label(label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
+        let whole = |p: &CurvePoint| p.runs >= s.runs;
+        let full = s.points.windows(2).filter(|w| whole(&w[0]) && whole(&w[1]));
+        ch.draw_series(full.map(|w| {
+            let ends = vec![(w[0].step, w[0].mean), (w[1].step, w[1].mean)];
+            PathElement::new(ends, c.stroke_width(2))
+        }))?;
         if s.points.len() == 1 {
             let p = s.points[0];
             ch.draw_series(std::iter::once(Circle::new(
