@@ -33,6 +33,9 @@ pub enum Command {
     /// An animated GIF of a policy's episodes: the agent's view beside the map with the
     /// trajectory so far.
     Video(VideoArgs),
+    /// Draw learning curves of run directories into a PNG: one line per group of runs (mean
+    /// over its seeds) with a shaded ± stderr band.
+    Plot(PlotArgs),
 }
 
 #[derive(Debug, Args)]
@@ -525,5 +528,38 @@ pub struct VideoArgs {
     pub frame_ms: u32,
     /// Output GIF.
     #[arg(long, default_value = "episode.gif")]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// Run directories written by `gpucur train` (config.json + metrics.jsonl).
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    /// The metrics.jsonl key on the y axis (charts/success_rate, charts/rooms_visited,
+    /// charts/episodic_return, losses/entropy, ...).
+    #[arg(long, default_value = "charts/success_rate")]
+    pub metric: String,
+    /// Config keys that make a curve, comma-separated: short names (curiosity, task, algo,
+    /// policy, num_envs, ...) looked up in config.learner, config.env and config, or dotted
+    /// paths (config.learner.model.channels) [every key that differs between the runs
+    /// except the seed; one curve if only seeds differ].
+    #[arg(long, value_delimiter = ',')]
+    pub group_by: Vec<String>,
+    /// Window of the step grid in agent steps, e.g. 40k [the longest run's steps / 50,
+    /// rounded to 1, 2, 2.5 or 5 × 10^k].
+    #[arg(long)]
+    pub smooth: Option<String>,
+    /// Title [the metric and the window].
+    #[arg(long)]
+    pub title: Option<String>,
+    /// Width of the picture in pixels.
+    #[arg(long, default_value_t = 1200)]
+    pub width: u32,
+    /// Height of the picture in pixels.
+    #[arg(long, default_value_t = 720)]
+    pub height: u32,
+    /// Output PNG.
+    #[arg(long, default_value = "curves.png")]
     pub out: PathBuf,
 }

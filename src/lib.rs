@@ -22,6 +22,7 @@
 //! - [`bench`]: the measurements behind `gpucur bench`.
 //! - [`experiment`]: the paper's experiments as plans of runs, and their summaries.
 //! - [`viz`]: `gpucur coverage` and `gpucur video` (pictures of what a policy does).
+//! - [`report`]: learning curves of run directories (`gpucur plot`).
 
 pub mod algo;
 pub mod bench;
@@ -33,6 +34,7 @@ pub mod gpu;
 pub mod interop;
 pub mod learner;
 pub mod model;
+pub mod report;
 pub mod train;
 pub mod viz;
 

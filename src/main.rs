@@ -40,6 +40,7 @@ fn run(cli: Cli, m: &ArgMatches) -> Result<()> {
         Command::Experiment(a) => experiment_cmd::experiment(a),
         Command::Coverage(a) => coverage(a, &sub("coverage")),
         Command::Video(a) => video(a, &sub("video")),
+        Command::Plot(a) => plot(a),
     }
 }
 
@@ -723,5 +724,36 @@ fn video(a: cli::VideoArgs, m: &ArgMatches) -> Result<()> {
         s.episodes,
         s.bytes
     );
+    Ok(())
+}
+
+fn plot(a: cli::PlotArgs) -> Result<()> {
+    let smooth = a.smooth.as_deref().map(gpucur::bench::parse_count);
+    let opts = gpucur::report::PlotOptions {
+        metric: a.metric,
+        group_by: a.group_by,
+        smooth: smooth.transpose()?,
+        title: a.title,
+        size: (a.width, a.height),
+    };
+    let s = gpucur::report::plot_runs(&a.runs, &opts, &a.out)
+        .with_context(|| format!("plotting into {}", a.out.display()))?;
+    let window = gpucur::report::plot::format_steps(s.window as f64);
+    println!("{} in {window}-step windows:", s.metric);
+    for g in &s.groups {
+        let n = g.runs.len();
+        match g.last {
+            Some(p) => println!(
+                "  {}: {n} run(s); last window (to {} steps, {} run(s)): {:.4} ± {:.4}",
+                g.label,
+                gpucur::report::plot::format_steps(p.step),
+                p.runs,
+                p.mean,
+                p.stderr
+            ),
+            None => println!("  {}: {n} run(s); no values", g.label),
+        }
+    }
+    println!("wrote {}", a.out.display());
     Ok(())
 }
