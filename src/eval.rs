@@ -94,7 +94,10 @@ pub fn area_visits(eps: &[EpisodeSummary], areas: &[usize]) -> Vec<u64> {
         .collect()
 }
 
-fn mean_stderr(xs: &[f64]) -> (f64, f64) {
+/// Mean and standard error of the mean (`sd/√n`, `sd` with denominator `n − 1`; 0 for
+/// `n ≤ 1`) of `xs`; NaN mean for an empty slice. Episodes here, seeds in the plots and
+/// experiment summaries.
+pub fn mean_stderr(xs: &[f64]) -> (f64, f64) {
     let n = xs.len() as f64;
     let m = xs.iter().sum::<f64>() / n;
     if xs.len() < 2 {

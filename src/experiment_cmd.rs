@@ -15,7 +15,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use gpucur::experiment::plan::{EVAL_FILE, PlanOptions};
-use gpucur::experiment::summary::{markdown, summarise};
+use gpucur::experiment::summary::{draw, markdown, summarise};
 use gpucur::experiment::{Plan, PlannedRun, experiment as find_experiment, experiments};
 use gpucur::train::run_dir::write_atomic;
 
@@ -76,7 +76,14 @@ pub fn experiment(a: ExperimentArgs) -> Result<()> {
     let json = serde_json::to_string_pretty(&s)?;
     write_atomic(&out.join("summary.json"), json.as_bytes())?;
     let command = std::env::args().collect::<Vec<_>>().join(" ");
-    let md = markdown(&s, &command, &machine(&a));
+    let mut md = markdown(&s, &command, &machine(&a));
+    if let Some(png) = draw(&plan, &out)? {
+        md.push_str(&format!(
+            "\nTraining curves ({}, from each run's metrics.jsonl): `{}`\n",
+            e.score.metric(),
+            png.file_name().unwrap_or_default().to_string_lossy()
+        ));
+    }
     write_atomic(&out.join("summary.md"), md.as_bytes())?;
     println!("{md}");
     eprintln!(

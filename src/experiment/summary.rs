@@ -117,20 +117,6 @@ fn seed_result(plan: &Plan, seed: u32, dir: &Path) -> Result<SeedResult> {
     })
 }
 
-/// Mean and standard error of the mean.
-pub fn mean_stderr(xs: &[f64]) -> Option<(f64, f64)> {
-    if xs.is_empty() {
-        return None;
-    }
-    let n = xs.len() as f64;
-    let m = xs.iter().sum::<f64>() / n;
-    if xs.len() < 2 {
-        return Some((m, 0.0));
-    }
-    let var = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
-    Some((m, (var / n).sqrt()))
-}
-
 /// Gather what the runs of `plan` wrote.
 pub fn summarise(plan: &Plan) -> Result<Summary> {
     let e = &plan.experiment;
@@ -145,7 +131,7 @@ pub fn summarise(plan: &Plan) -> Result<Summary> {
             seeds.push(seed_result(plan, r.seed, &r.dir)?);
         }
         let scores: Vec<f64> = seeds.iter().filter_map(|s| s.score).collect();
-        let ms = mean_stderr(&scores);
+        let ms = (!scores.is_empty()).then(|| crate::eval::mean_stderr(&scores));
         arms.push(ArmResult {
             arm: arm.name.to_string(),
             seeds,
@@ -230,4 +216,61 @@ pub fn markdown(s: &Summary, command: &str, machine: &str) -> String {
         }
     }
     md
+}
+
+/// `curves.png`: the experiment's training metric ([`crate::experiment::registry::Score`])
+/// against agent steps, one line per trained arm with its mean ± stderr over seeds, through
+/// [`crate::report::draw_curves`] on the same step grid as `gpucur plot`. `None` when no
+/// trained run has a value of the metric yet (no episode has ended).
+pub fn draw(plan: &Plan, out: &Path) -> Result<Option<PathBuf>> {
+    use crate::report::curves::{bin_samples, default_window, mean_curve};
+    use crate::report::runs::load_run;
+    let metric = plan.experiment.score.metric();
+    let mut arms: Vec<(String, Vec<crate::report::runs::Run>)> = Vec::new();
+    for arm in &plan.experiment.arms {
+        let runs = plan
+            .runs
+            .iter()
+            .filter(|r| r.arm == arm.name && r.dir.join("metrics.jsonl").exists())
+            .map(|r| load_run(&r.dir))
+            .collect::<Result<Vec<_>>>()?;
+        if !runs.is_empty() {
+            arms.push((arm.name.to_string(), runs));
+        }
+    }
+    let all: Vec<crate::report::runs::Run> = arms.iter().flat_map(|a| a.1.clone()).collect();
+    if all.is_empty() {
+        return Ok(None);
+    }
+    let window = default_window(&all);
+    let mut series = Vec::new();
+    for (label, runs) in &arms {
+        let binned = runs
+            .iter()
+            .map(|r| Ok(bin_samples(&r.samples(metric)?, window)))
+            .collect::<Result<Vec<_>>>()?;
+        series.push(crate::report::Series {
+            label: label.clone(),
+            runs: runs.len(),
+            points: mean_curve(&binned, window),
+        });
+    }
+    if series.iter().all(|s| s.points.is_empty()) {
+        // No episode has ended in any run yet: nothing to draw.
+        return Ok(None);
+    }
+    let chart = crate::report::Chart {
+        title: format!(
+            "{} ({}): {metric}, mean ± stderr over seeds, {}-step windows",
+            plan.experiment.name,
+            plan.experiment.figure,
+            crate::report::plot::format_steps(window as f64)
+        ),
+        x_label: "agent steps (summed over envs)".into(),
+        y_label: crate::report::plot::metric_label(metric),
+        size: (1200, 720),
+    };
+    let path = out.join("curves.png");
+    crate::report::draw_curves(&series, &chart, &path)?;
+    Ok(Some(path))
 }

@@ -17,6 +17,7 @@
 use std::collections::BTreeMap;
 
 use super::runs::{Run, Sample};
+use crate::eval::mean_stderr;
 
 /// Bins of the default window over the longest run.
 pub const DEFAULT_BINS: u64 = 50;
@@ -67,18 +68,6 @@ pub fn bin_samples(samples: &[Sample], window: u64) -> BTreeMap<u64, f64> {
         .filter(|(_, (_, w))| *w > 0.0)
         .map(|(k, (sw, w))| (k, sw / w))
         .collect()
-}
-
-/// Mean and standard error (`sd/√n`, `sd` with denominator `n − 1`; 0 for `n ≤ 1`) of
-/// `xs`. NaN mean for an empty slice.
-pub fn mean_stderr(xs: &[f64]) -> (f64, f64) {
-    let n = xs.len() as f64;
-    let mean = xs.iter().sum::<f64>() / n;
-    if xs.len() < 2 {
-        return (mean, 0.0);
-    }
-    let var = xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0);
-    (mean, (var / n).sqrt())
 }
 
 /// A group's curve from its runs' binned values ([`bin_samples`]): per bin, the mean and

@@ -162,6 +162,8 @@ fn a_tiny_experiment_trains_evaluates_summarises_and_skips_when_run_again() {
         "16",
         "--icm-hidden",
         "16",
+        "--timeout-tics",
+        "40",
     ];
     let (ok, text) = gpucur(&args);
     assert!(ok, "{text}");
@@ -191,6 +193,10 @@ fn a_tiny_experiment_trains_evaluates_summarises_and_skips_when_run_again() {
             assert!(x["score"].as_f64().is_some());
         }
     }
+    let (w, h, ch, px) = gpucur::env::canvas::read_png(&out.join("curves.png")).unwrap();
+    assert_eq!((w, h, ch), (1200, 720, 3));
+    let colours: std::collections::HashSet<&[u8]> = px.chunks(3).collect();
+    assert!(colours.len() > 8, "curves.png looks blank");
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(
         md.contains("| icm | 2/2 |") && md.contains("| none | 2/2 |"),

@@ -151,7 +151,7 @@ fn bins_runs_and_groups_match_hand_computed_numbers() {
         [0, 1, 100, 101, 200].map(|s| curves::bin_index(s, 100)),
         [0, 0, 0, 1, 1]
     );
-    assert!(close(curves::mean_stderr(&[2.0]).1, 0.0));
+    assert!(close(gpucur::eval::mean_stderr(&[2.0]).1, 0.0));
     // default window: 200 steps / 50 bins = 4 (nice: 5), but rows are 100 apart in none_s0
     assert_eq!(curves::default_window(&runs), 100);
     assert_eq!(
