@@ -58,10 +58,10 @@ fn toward_zero(v: i32, d: i32) -> i32 {
 
 // Move a box [x + bx, x + bx + bw) × [y, y + 16) (pixels of sub-unit x, y) by vx and stop it at
 // the first solid column. Returns (new x, 1 if it hit a wall).
-fn move_x(x: i32, y: i32, vx: i32, bx: i32, bw: i32) -> vec2<i32> {
+fn move_x(x: i32, y: i32, vx: i32, bx: i32, bw: i32, sy0: i32, sy1: i32) -> vec2<i32> {
     let nx = x + vx;
-    let top = y >> SUB_BITS;
-    let bottom = (y + 16 * SUB_ONE - 1) >> SUB_BITS;
+    let top = (y >> SUB_BITS) + sy0;
+    let bottom = (y >> SUB_BITS) + sy1;
     if vx > 0 {
         let col = ((nx + (bx + bw) * SUB_ONE - 1) >> SUB_BITS) >> 4u;
         if rows_solid(col, top, bottom) {
@@ -149,7 +149,7 @@ fn mario_tic(s: ptr<function, PlatState>, buttons: u32) {
     }
     let g = select(G_FALL, G_HELD, (*s).jumping != 0u && (*s).vy < 0);
     (*s).vy = min((*s).vy + g, MAX_FALL);
-    let mx = move_x((*s).x, (*s).y, vx, MARIO_BOX_X, MARIO_BOX_W);
+    let mx = move_x((*s).x, (*s).y, vx, MARIO_BOX_X, MARIO_BOX_W, MARIO_SIDE_Y, select(MARIO_SIDE_Y, MARIO_FALL_SIDE_Y, (*s).vy >= 0));
     var x = mx.x;
     if mx.y != 0 {
         vx = 0;
@@ -262,7 +262,7 @@ fn enemy_tic(s: ptr<function, PlatState>, i: u32) {
                 en.vx = -en.vx;
             }
         }
-        let mx = move_x(en.x, en.y, en.vx, 0, 16);
+        let mx = move_x(en.x, en.y, en.vx, 0, 16, 0, 15);
         en.x = mx.x;
         if mx.y != 0 {
             en.vx = -en.vx;

@@ -27,6 +27,8 @@ const ENEMY_SPEED: i32 = 0x800;     // 0.5 px/tic
 // Hit boxes, in pixels, relative to the 16×16 sprite's top-left corner.
 const MARIO_BOX_X: i32 = 2;
 const MARIO_BOX_W: i32 = 12;
+const MARIO_SIDE_Y: i32 = 8;        // the one sprite row whose tiles block Mario sideways (SMB)
+const MARIO_FALL_SIDE_Y: i32 = 11;  // a second one while not rising (feet > 4 px in: a wall)
 const ENEMY_BOX_X: i32 = 2;
 const ENEMY_BOX_W: i32 = 12;
 const ENEMY_BOX_Y: i32 = 4;

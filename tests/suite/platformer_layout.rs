@@ -68,6 +68,8 @@ fn every_wgsl_constant_equals_its_rust_twin() {
         ("ENEMY_SPEED", pf::ENEMY_SPEED as i64),
         ("MARIO_BOX_X", pf::MARIO_BOX_X as i64),
         ("MARIO_BOX_W", pf::MARIO_BOX_W as i64),
+        ("MARIO_SIDE_Y", pf::MARIO_SIDE_Y as i64),
+        ("MARIO_FALL_SIDE_Y", pf::MARIO_FALL_SIDE_Y as i64),
         ("ENEMY_BOX_X", pf::ENEMY_BOX_X as i64),
         ("ENEMY_BOX_W", pf::ENEMY_BOX_W as i64),
         ("ENEMY_BOX_Y", pf::ENEMY_BOX_Y as i64),

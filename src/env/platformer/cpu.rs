@@ -96,10 +96,10 @@ impl<'a> Kernels<'a> {
     }
 
     #[inline]
-    fn move_x(&self, x: i32, y: i32, vx: i32, bx: i32, bw: i32) -> [i32; 2] {
+    fn move_x(&self, x: i32, y: i32, vx: i32, bx: i32, bw: i32, sy0: i32, sy1: i32) -> [i32; 2] {
         let nx = x + vx;
-        let top = y >> SUB_BITS;
-        let bottom = (y + 16 * SUB_ONE - 1) >> SUB_BITS;
+        let top = (y >> SUB_BITS) + sy0;
+        let bottom = (y >> SUB_BITS) + sy1;
         if vx > 0 {
             let col = ((nx + (bx + bw) * SUB_ONE - 1) >> SUB_BITS) >> 4;
             if self.rows_solid(col, top, bottom) {
@@ -186,7 +186,15 @@ impl<'a> Kernels<'a> {
         }
         let g = select(G_FALL, G_HELD, s.jumping != 0 && s.vy < 0);
         s.vy = (s.vy + g).min(MAX_FALL);
-        let mx = self.move_x(s.x, s.y, vx, MARIO_BOX_X, MARIO_BOX_W);
+        let mx = self.move_x(
+            s.x,
+            s.y,
+            vx,
+            MARIO_BOX_X,
+            MARIO_BOX_W,
+            MARIO_SIDE_Y,
+            select(MARIO_SIDE_Y, MARIO_FALL_SIDE_Y, s.vy >= 0),
+        );
         let mut x = mx[0];
         if mx[1] != 0 {
             vx = 0;
@@ -297,7 +305,7 @@ impl<'a> Kernels<'a> {
                     en.vx = -en.vx;
                 }
             }
-            let mx = self.move_x(en.x, en.y, en.vx, 0, 16);
+            let mx = self.move_x(en.x, en.y, en.vx, 0, 16, 0, 15);
             en.x = mx[0];
             if mx[1] != 0 {
                 en.vx = -en.vx;

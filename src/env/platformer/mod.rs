@@ -65,6 +65,13 @@ pub const ENEMY_SPEED: i32 = 0x800;
 pub const MARIO_BOX_X: i32 = 2;
 /// Mario's hit box width.
 pub const MARIO_BOX_W: i32 = 12;
+/// The sprite row of Mario's side probes: only a tile there blocks him sideways (SMB's small
+/// Mario probes his sides at one height, 8 px above his feet), so feet up to 7 px below a
+/// ledge's top still get onto it.
+pub const MARIO_SIDE_Y: i32 = 8;
+/// The second side probe row while not rising: SMB lands a falling Mario on a tile only when
+/// his feet are at most 4 px into it and treats a deeper tile as a wall.
+pub const MARIO_FALL_SIDE_Y: i32 = 11;
 /// Enemy hit box x offset.
 pub const ENEMY_BOX_X: i32 = 2;
 /// Enemy hit box width.
