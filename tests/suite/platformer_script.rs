@@ -248,8 +248,11 @@ fn tallest_pipe_needs_a_run_up_and_a_held_jump() {
         !full.is_empty(),
         "a running full jump clears the tallest pipe for some run-up"
     );
+    // Mario's side probe is one sprite row 8 px above his feet (as small Mario's in SMB), so
+    // a jump that lifts his feet to within 7 px of the pipe's top (4 px when falling) gets on:
+    // A for 3 steps (18 tics, 62 px) can do it, as in SMB; 1-2 steps (≤ 51 px) cannot.
     for run in 0..=8 {
-        for hold in 1..=3 {
+        for hold in 1..=2 {
             assert!(
                 !cleared(RIGHT_B, run, RIGHT_AB, hold, RIGHT_B),
                 "A released after {hold} steps (run {run}) cleared it"
@@ -260,6 +263,10 @@ fn tallest_pipe_needs_a_run_up_and_a_held_jump() {
             "a walking full jump (run {run}) cleared it"
         );
     }
+    assert!(
+        (0..=8).any(|r| cleared(RIGHT_B, r, RIGHT_AB, 3, RIGHT_B)),
+        "A held 3 steps clears it for some run-up"
+    );
 }
 
 #[test]
