@@ -7,16 +7,21 @@
 //! - trained, but no `eval.json` for its latest checkpoint: `eval`;
 //! - otherwise nothing.
 //!
-//! Untrained arms (the random policy, a checkpoint run "as is") only need `eval`.
+//! Untrained arms (the random policy, a checkpoint run "as is") only need `eval`. Coverage
+//! experiments (score: rooms) also draw each run's map with `gpucur coverage` into
+//! `{run}/coverage.png`, over the same episodes as its evaluation.
 
 use std::path::{Path, PathBuf};
 
-use crate::experiment::registry::{Arm, ArmKind, Experiment};
+use crate::experiment::registry::{Arm, ArmKind, Experiment, Score};
 use crate::train::run_dir::{self, Container};
 use crate::{Error, Result};
 
 /// The file each run's evaluation is written to.
 pub const EVAL_FILE: &str = "eval.json";
+
+/// The coverage map of a coverage experiment's run.
+pub const COVERAGE_FILE: &str = "coverage.png";
 
 /// What the experiment was asked for.
 #[derive(Debug, Clone)]
@@ -186,8 +191,21 @@ fn chosen_arms(e: &Experiment, wanted: &[String]) -> Result<Vec<&'static str>> {
     Ok(out)
 }
 
-fn eval_step(o: &PlanOptions, seed: u32, policy: Vec<String>, env: Vec<String>) -> Step {
-    let mut args = strings(&["eval"]);
+/// `gpucur eval` of `policy` on `env`; with `coverage: Some(png)`, `gpucur coverage` of the
+/// same episodes into `png` instead.
+fn eval_step(
+    o: &PlanOptions,
+    seed: u32,
+    policy: Vec<String>,
+    env: Vec<String>,
+    coverage: Option<&Path>,
+) -> Step {
+    let what = if coverage.is_some() {
+        "coverage"
+    } else {
+        "eval"
+    };
+    let mut args = strings(&[what]);
     args.extend(policy);
     args.extend(env);
     args.extend([
@@ -197,9 +215,12 @@ fn eval_step(o: &PlanOptions, seed: u32, policy: Vec<String>, env: Vec<String>) 
         (1_000_003 + seed).to_string(),
         "--backend".into(),
         o.backend.clone(),
-        "--json".into(),
     ]);
-    Step { what: "eval", args }
+    match coverage {
+        Some(png) => args.extend(["--out".into(), png.display().to_string()]),
+        None => args.push("--json".into()),
+    }
+    Step { what, args }
 }
 
 fn plan_run(e: &Experiment, arm: &Arm, seed: u32, o: &PlanOptions) -> Result<PlannedRun> {
@@ -233,7 +254,7 @@ fn plan_run(e: &Experiment, arm: &Arm, seed: u32, o: &PlanOptions) -> Result<Pla
             .into();
             if eval_pending {
                 run.steps_to_do
-                    .push(eval_step(o, seed, policy, env_flags()));
+                    .push(eval_step(o, seed, policy, env_flags(), None));
             }
         }
         ArmKind::EvalOf(_) => {
@@ -248,7 +269,7 @@ fn plan_run(e: &Experiment, arm: &Arm, seed: u32, o: &PlanOptions) -> Result<Pla
             if eval_pending {
                 let policy = vec!["--checkpoint".into(), src.display().to_string()];
                 run.steps_to_do
-                    .push(eval_step(o, seed, policy, env_flags()));
+                    .push(eval_step(o, seed, policy, env_flags(), None));
             }
         }
         ArmKind::Train => {
@@ -287,11 +308,30 @@ fn plan_run(e: &Experiment, arm: &Arm, seed: u32, o: &PlanOptions) -> Result<Pla
             eval_pending = !finished || !evaluated(&dir, Some(&dir))?;
             if eval_pending {
                 let policy = vec!["--checkpoint".into(), dir.display().to_string()];
-                run.steps_to_do.push(eval_step(o, seed, policy, vec![]));
+                run.steps_to_do
+                    .push(eval_step(o, seed, policy, vec![], None));
             } else {
                 run.state.push_str(", evaluated");
             }
         }
+    }
+    let png = dir.join(COVERAGE_FILE);
+    if e.score == Score::Rooms && (eval_pending || !png.exists()) {
+        let policy = match arm.kind {
+            ArmKind::Random => strings(&["--random"]),
+            ArmKind::EvalOf(_) => {
+                let src = needs.clone().expect("EvalOf names its run");
+                vec!["--checkpoint".into(), src.display().to_string()]
+            }
+            ArmKind::Train => vec!["--checkpoint".into(), dir.display().to_string()],
+        };
+        let env = if arm.kind == ArmKind::Train {
+            vec![]
+        } else {
+            env_flags()
+        };
+        run.steps_to_do
+            .push(eval_step(o, seed, policy, env, Some(&png)));
     }
     Ok(run)
 }

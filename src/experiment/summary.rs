@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::experiment::plan::{EVAL_FILE, Plan};
+use crate::experiment::plan::{COVERAGE_FILE, EVAL_FILE, Plan};
 use crate::{Error, Result};
 
 /// One seed's result.
@@ -200,7 +200,7 @@ pub fn markdown(s: &Summary, command: &str, machine: &str) -> String {
     for a in &s.arms {
         for x in &a.seeds {
             md.push_str(&format!(
-                "| {} | {} | {} | {} | {} ± {} ({}) |\n",
+                "| {} | {} | {} | {} | {} ± {} ({}) | {} |\n",
                 x.dir.file_name().unwrap_or_default().to_string_lossy(),
                 x.steps.map(fmt_steps).unwrap_or_else(|| "–".into()),
                 x.wall_s
@@ -212,6 +212,14 @@ pub fn markdown(s: &Summary, command: &str, machine: &str) -> String {
                 x.episodes
                     .map(|e| e.to_string())
                     .unwrap_or_else(|| "–".into()),
+                if x.dir.join(COVERAGE_FILE).exists() {
+                    format!(
+                        "`{}/{COVERAGE_FILE}`",
+                        x.dir.file_name().unwrap_or_default().to_string_lossy()
+                    )
+                } else {
+                    "–".into()
+                },
             ));
         }
     }

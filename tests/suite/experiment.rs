@@ -85,10 +85,19 @@ fn the_plan_has_one_run_per_arm_and_seed_with_its_commands() {
     assert!(t.contains("--seed 1 --steps 1000000"), "{t}");
     assert!(p.runs[4].needs.is_none());
 
-    // Random and as-is arms are evaluated only.
+    // Random and as-is arms are evaluated only (coverage experiments also draw the map).
     let f8 = Plan::new(&experiment("fig8-coverage").unwrap(), &opts(&out, 1, None)).unwrap();
     let random = f8.runs.iter().find(|r| r.arm == "random").unwrap();
-    assert_eq!(random.steps_to_do.len(), 1);
+    assert_eq!(random.steps_to_do.len(), 2, "eval, then the coverage map");
+    let cov = random.steps_to_do[1].args.join(" ");
+    assert!(
+        cov.starts_with("coverage --random --task sparse --no-reward"),
+        "{cov}"
+    );
+    assert!(cov.ends_with(&format!(
+        "--out {}",
+        out.join("random__s0/coverage.png").display()
+    )));
     let ev = random.steps_to_do[0].args.join(" ");
     assert!(
         ev.starts_with("eval --random --task sparse --no-reward --episodes 4"),
