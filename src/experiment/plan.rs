@@ -241,11 +241,21 @@ fn plan_run(e: &Experiment, arm: &Arm, seed: u32, o: &PlanOptions) -> Result<Pla
         state: String::new(),
         steps_to_do: Vec::new(),
     };
+    // What is evaluated, on which env flags (a trained run: its own env).
+    let checkpoint = |d: &Path| vec!["--checkpoint".to_string(), d.display().to_string()];
+    let (policy, eval_env) = match (arm.kind, &needs) {
+        (ArmKind::Random, _) => (strings(&["--random"]), env_flags()),
+        (ArmKind::EvalOf(_), Some(src)) => (checkpoint(src), env_flags()),
+        (ArmKind::EvalOf(_), None) => unreachable!("EvalOf names its run"),
+        (ArmKind::Train, _) => (checkpoint(&dir), vec![]),
+    };
     let eval_pending;
     match arm.kind {
-        ArmKind::Random => {
-            eval_pending = !evaluated(&dir, None)?;
-            let policy = strings(&["--random"]);
+        ArmKind::Random | ArmKind::EvalOf(_) => {
+            eval_pending = match &needs {
+                None => !evaluated(&dir, None)?,
+                Some(src) => !src.join("config.json").exists() || !evaluated(&dir, Some(src))?,
+            };
             run.state = if eval_pending {
                 "to evaluate"
             } else {
@@ -254,22 +264,7 @@ fn plan_run(e: &Experiment, arm: &Arm, seed: u32, o: &PlanOptions) -> Result<Pla
             .into();
             if eval_pending {
                 run.steps_to_do
-                    .push(eval_step(o, seed, policy, env_flags(), None));
-            }
-        }
-        ArmKind::EvalOf(_) => {
-            let src = needs.clone().expect("EvalOf names its run");
-            eval_pending = !src.join("config.json").exists() || !evaluated(&dir, Some(&src))?;
-            run.state = if eval_pending {
-                "to evaluate"
-            } else {
-                "evaluated"
-            }
-            .into();
-            if eval_pending {
-                let policy = vec!["--checkpoint".into(), src.display().to_string()];
-                run.steps_to_do
-                    .push(eval_step(o, seed, policy, env_flags(), None));
+                    .push(eval_step(o, seed, policy.clone(), eval_env.clone(), None));
             }
         }
         ArmKind::Train => {
@@ -307,9 +302,8 @@ fn plan_run(e: &Experiment, arm: &Arm, seed: u32, o: &PlanOptions) -> Result<Pla
             }
             eval_pending = !finished || !evaluated(&dir, Some(&dir))?;
             if eval_pending {
-                let policy = vec!["--checkpoint".into(), dir.display().to_string()];
                 run.steps_to_do
-                    .push(eval_step(o, seed, policy, vec![], None));
+                    .push(eval_step(o, seed, policy.clone(), eval_env.clone(), None));
             } else {
                 run.state.push_str(", evaluated");
             }
@@ -317,21 +311,8 @@ fn plan_run(e: &Experiment, arm: &Arm, seed: u32, o: &PlanOptions) -> Result<Pla
     }
     let png = dir.join(COVERAGE_FILE);
     if e.score == Score::Rooms && (eval_pending || !png.exists()) {
-        let policy = match arm.kind {
-            ArmKind::Random => strings(&["--random"]),
-            ArmKind::EvalOf(_) => {
-                let src = needs.clone().expect("EvalOf names its run");
-                vec!["--checkpoint".into(), src.display().to_string()]
-            }
-            ArmKind::Train => vec!["--checkpoint".into(), dir.display().to_string()],
-        };
-        let env = if arm.kind == ArmKind::Train {
-            vec![]
-        } else {
-            env_flags()
-        };
         run.steps_to_do
-            .push(eval_step(o, seed, policy, env, Some(&png)));
+            .push(eval_step(o, seed, policy, eval_env, Some(&png)));
     }
     Ok(run)
 }
