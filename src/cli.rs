@@ -411,12 +411,9 @@ pub struct TrainArgs {
 
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// A checkpoint file or a run directory (its latest checkpoint).
-    #[arg(long, required_unless_present = "random")]
-    pub checkpoint: Option<PathBuf>,
-    /// Evaluate a uniformly random policy instead of a checkpoint.
-    #[arg(long, conflicts_with = "checkpoint")]
-    pub random: bool,
+    /// The policy: a checkpoint or the random one, with its sampling, repeat, seed, backend.
+    #[command(flatten)]
+    pub policy: PolicyArgs,
     /// Env settings; each given flag overrides the checkpoint run's own.
     #[command(flatten)]
     pub env: EnvArgs,
@@ -426,18 +423,6 @@ pub struct EvalArgs {
     /// Envs run in parallel (each contributes an equal share of the episodes) [min(episodes, 32)].
     #[arg(long)]
     pub envs: Option<usize>,
-    /// Take the most probable action instead of sampling.
-    #[arg(long)]
-    pub greedy: bool,
-    /// Action repeat during evaluation (the paper tests without repeat: 1) [the run's].
-    #[arg(long)]
-    pub repeat: Option<u32>,
-    /// Seed of the evaluation episodes.
-    #[arg(long, default_value_t = 1_000_003)]
-    pub seed: u32,
-    /// auto, wgpu or cpu.
-    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
-    pub backend: BackendChoice,
     /// One JSON object instead of a table.
     #[arg(long)]
     pub json: bool,

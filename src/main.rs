@@ -317,14 +317,13 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
 /// checkpoint run's env with each env flag the user gave overriding it (or the flags alone
 /// with `--random`), and `--repeat` on top.
 fn load_policy(
-    checkpoint: Option<&std::path::Path>,
-    random: bool,
-    greedy: bool,
-    repeat: Option<u32>,
+    p: &cli::PolicyArgs,
     flags: &cli::EnvArgs,
     backend: &Backend,
     m: &ArgMatches,
 ) -> Result<(gpucur::eval::EvalPolicy, String, gpucur::env::EnvConfig)> {
+    let (checkpoint, random, greedy, repeat) =
+        (p.checkpoint.as_deref(), p.random, p.greedy, p.repeat);
     let (policy, label, mut env) = if random {
         (
             gpucur::eval::EvalPolicy::Random,
@@ -379,18 +378,18 @@ fn load_policy(
 }
 
 fn eval(a: cli::EvalArgs, m: &ArgMatches) -> Result<()> {
-    let backend = Backend::resolve(a.backend, false)?;
-    let (policy, label, env) = load_policy(
-        a.checkpoint.as_deref(),
-        a.random,
-        a.greedy,
-        a.repeat,
-        &a.env,
-        &backend,
-        m,
-    )?;
+    let backend = Backend::resolve(a.policy.backend, false)?;
+    let (policy, label, env) = load_policy(&a.policy, &a.env, &backend, m)?;
     let envs = a.envs.unwrap_or(a.episodes.min(32));
-    let r = gpucur::eval::evaluate(&policy, label, &env, &backend, a.episodes, envs, a.seed)?;
+    let r = gpucur::eval::evaluate(
+        &policy,
+        label,
+        &env,
+        &backend,
+        a.episodes,
+        envs,
+        a.policy.seed,
+    )?;
     if a.json {
         println!("{}", serde_json::to_string(&r)?);
         return Ok(());
@@ -641,15 +640,7 @@ fn coverage(a: cli::CoverageArgs, m: &ArgMatches) -> Result<()> {
     }
     let p = &a.policy;
     let backend = Backend::resolve(p.backend, false)?;
-    let (policy, label, env) = load_policy(
-        p.checkpoint.as_deref(),
-        p.random,
-        p.greedy,
-        p.repeat,
-        &a.env,
-        &backend,
-        m,
-    )?;
+    let (policy, label, env) = load_policy(p, &a.env, &backend, m)?;
     let spec = gpucur::viz::RunSpec {
         policy: &policy,
         label,
@@ -695,15 +686,7 @@ fn video(a: cli::VideoArgs, m: &ArgMatches) -> Result<()> {
     }
     let p = &a.policy;
     let backend = Backend::resolve(p.backend, false)?;
-    let (policy, label, env) = load_policy(
-        p.checkpoint.as_deref(),
-        p.random,
-        p.greedy,
-        p.repeat,
-        &a.env,
-        &backend,
-        m,
-    )?;
+    let (policy, label, env) = load_policy(p, &a.env, &backend, m)?;
     let spec = gpucur::viz::RunSpec {
         policy: &policy,
         label,
