@@ -70,6 +70,33 @@ impl Backend {
         }
     }
 
+    /// [`Backend::resolve`], and for `auto` one line saying what it picked and why (`None`
+    /// for an explicit choice).
+    pub fn resolve_explained(
+        choice: BackendChoice,
+        allow_software: bool,
+    ) -> Result<(Backend, Option<String>)> {
+        if choice != BackendChoice::Auto {
+            return Ok((Backend::resolve(choice, allow_software)?, None));
+        }
+        let (backend, why) = match GpuContext::shared() {
+            Ok(ctx) if allow_software || !ctx.is_software() => {
+                (Backend::Wgpu(ctx), String::new())
+            }
+            Ok(ctx) => (
+                Backend::Cpu,
+                format!(
+                    " ({} is a software adapter; the CPU path trains faster; --backend wgpu \
+                     uses it anyway)",
+                    ctx.info.name
+                ),
+            ),
+            Err(e) => (Backend::Cpu, format!(" ({e})")),
+        };
+        let line = format!("backend: auto picked {}{why}", backend.describe());
+        Ok((backend, Some(line)))
+    }
+
     /// `"cpu"` or `"wgpu"`.
     pub fn name(&self) -> &'static str {
         match self {
@@ -84,6 +111,29 @@ impl Backend {
             Backend::Cpu => "cpu (Rust twins, burn Flex)".to_string(),
             Backend::Wgpu(ctx) => ctx.describe(),
         }
+    }
+}
+
+/// Keep Vulkan's implicit layers from writing to stderr while adapters are probed.
+///
+/// Mesa's device-selection layer (`VK_LAYER_MESA_device_select`, loaded into every Vulkan
+/// instance) connects to the Wayland display to find the default GPU and, where there is none
+/// (no `XDG_RUNTIME_DIR`: servers, containers, CI), libwayland prints `error: XDG_RUNTIME_DIR
+/// is invalid or not set in the environment.` once per instance. gpucur ranks adapters itself
+/// ([`GpuContext::shared`], `GPUCUR_ADAPTER`), so the layer has nothing to add: this sets the
+/// layer's own off switch, `NODEVICE_SELECT=1`, unless the user configured the layer
+/// (`NODEVICE_SELECT`, `MESA_VK_DEVICE_SELECT` or `DRI_PRIME` set).
+///
+/// # Safety
+/// It sets an environment variable: call it before any other thread runs (first thing in
+/// `main`), as [`std::env::set_var`] requires.
+pub unsafe fn quiet_vulkan_layers() {
+    let configured = ["NODEVICE_SELECT", "MESA_VK_DEVICE_SELECT", "DRI_PRIME"]
+        .iter()
+        .any(|v| std::env::var_os(v).is_some());
+    if !configured {
+        // SAFETY: the caller guarantees no other thread runs (see the function's contract).
+        unsafe { std::env::set_var("NODEVICE_SELECT", "1") };
     }
 }
 
