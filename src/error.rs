@@ -58,6 +58,15 @@ pub enum Error {
         /// What is wrong.
         msg: String,
     },
+    /// A checkpoint file that cannot be used: not a checkpoint, a format this build does not
+    /// read, a checksum that does not match, a section missing or malformed.
+    #[error("{}: {msg}", path.display())]
+    Checkpoint {
+        /// The checkpoint file.
+        path: PathBuf,
+        /// What is wrong.
+        msg: String,
+    },
 }
 
 /// The library's result type.
@@ -75,6 +84,14 @@ impl Error {
             path: path.into(),
             line,
             col,
+            msg: msg.into(),
+        }
+    }
+
+    /// A checkpoint error about `path`.
+    pub fn checkpoint(path: impl Into<PathBuf>, msg: impl Into<String>) -> Self {
+        Error::Checkpoint {
+            path: path.into(),
             msg: msg.into(),
         }
     }

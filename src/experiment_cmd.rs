@@ -7,9 +7,10 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+use std::os::unix::process::CommandExt;
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Condvar, Mutex};
+use std::sync::{Condvar, Mutex};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
@@ -189,12 +190,10 @@ fn execute(plan: &Plan, jobs: usize) -> Result<()> {
         ..Board::default()
     });
     let wake = Condvar::new();
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst))
-            .context("installing the Ctrl-C handler")?;
-    }
+    let stop = crate::signals::install(
+        "stopping the running trainings after their update (each writes a checkpoint)",
+    )?
+    .flag;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = (cores / jobs).max(1);
     std::thread::scope(|sc| {
@@ -295,14 +294,20 @@ fn run_one(r: &PlannedRun, threads: usize, stop: &AtomicBool) -> Result<()> {
         } else {
             Stdio::from(log.try_clone()?)
         };
+        // Its own process group: a terminal's Ctrl-C reaches only this process, which passes
+        // one SIGTERM on (below), so the child checkpoints instead of seeing two signals.
         let child = Command::new(&exe)
             .args(&s.args)
             .env("RAYON_NUM_THREADS", threads.to_string())
             .stdout(stdout)
             .stderr(Stdio::from(log))
+            .process_group(0)
             .spawn()
             .with_context(|| format!("starting gpucur {}", s.what))?;
-        let out = child.wait_with_output()?;
+        let out = wait_passing_stop(child, stop)?;
+        if stop.load(Ordering::SeqCst) {
+            bail!("interrupted");
+        }
         if !out.status.success() {
             bail!(
                 "gpucur {} exited with {}; see {}",
@@ -326,6 +331,29 @@ fn run_one(r: &PlannedRun, threads: usize, stop: &AtomicBool) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// Wait for `child`, sending it one SIGTERM if a stop is requested meanwhile.
+fn wait_passing_stop(child: std::process::Child, stop: &AtomicBool) -> Result<std::process::Output> {
+    let pid = child.id() as libc::pid_t;
+    let done = AtomicBool::new(false);
+    let out = std::thread::scope(|sc| {
+        sc.spawn(|| {
+            while !done.load(Ordering::SeqCst) {
+                if stop.load(Ordering::SeqCst) {
+                    // SAFETY: kill(2) on the pid of our child, which is unreaped, or reaped an instant ago
+                    // (too soon for the kernel to hand the pid out again).
+                    unsafe { libc::kill(pid, libc::SIGTERM) };
+                    return;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(50));
+            }
+        });
+        let out = child.wait_with_output();
+        done.store(true, Ordering::SeqCst);
+        out
+    })?;
+    Ok(out)
 }
 
 fn save_eval(dir: &Path, stdout: &[u8]) -> Result<()> {

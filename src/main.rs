@@ -3,9 +3,7 @@
 
 mod cli;
 mod experiment_cmd;
-
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+mod signals;
 
 use anyhow::{Context, Result, bail};
 use clap::parser::ValueSource;
@@ -13,10 +11,12 @@ use clap::{ArgMatches, CommandFactory, FromArgMatches};
 use cli::{BenchCommand, Cli, Command};
 use gpucur::env::EnvKind;
 use gpucur::gpu::Backend;
-use gpucur::train::run_dir::{self, Container, RunDir};
+use gpucur::train::run_dir::{self, RunDir};
 use gpucur::train::{Outcome, TrainConfig, Trainer};
 
 fn main() {
+    // SAFETY: first thing in main, before any thread is started.
+    unsafe { gpucur::gpu::quiet_vulkan_layers() };
     let matches = Cli::command().get_matches();
     let cli = match Cli::from_arg_matches(&matches) {
         Ok(c) => c,
@@ -159,20 +159,9 @@ fn learner_config(a: &cli::LearnerArgs, env: EnvKind) -> Result<gpucur::algo::Le
 }
 
 fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        ctrlc::set_handler(move || {
-            if stop.swap(true, Ordering::SeqCst) {
-                eprintln!("second Ctrl-C: exiting without a final checkpoint");
-                std::process::exit(130);
-            }
-            eprintln!(
-                "\nstopping after this update (a checkpoint will be written; Ctrl-C again to abort)"
-            );
-        })
-        .context("installing the Ctrl-C handler")?;
-    }
+    let stop = signals::install(
+        "stopping after this update; a checkpoint will be written and the run can be resumed",
+    )?;
     let steps = gpucur::bench::parse_count(&a.steps).context("--steps")?;
     let (mut t, mut dir) = if let Some(resume) = &a.resume {
         let learner = learner_ids();
@@ -186,9 +175,13 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
                 bad.join(", ")
             );
         }
-        let backend = Backend::resolve(a.backend, false)?;
-        let (mut t, dir) = gpucur::train::resume(resume, backend)
+        let backend = resume_backend(resume, a.backend, m)?;
+        let r = gpucur::train::resume(resume, backend)
             .with_context(|| format!("resuming {}", resume.display()))?;
+        for w in r.checkpoint.warnings() {
+            eprintln!("{w}");
+        }
+        let (mut t, dir) = (r.trainer, r.dir);
         if !given(m, &["steps"]).is_empty() {
             t.cfg.total_steps = steps;
         }
@@ -209,7 +202,7 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
     } else {
         let env = a.env.to_config();
         let mut learner = learner_config(&a.learner, env.kind)?;
-        let backend = Backend::resolve(a.backend, false)?;
+        let backend = resolve_backend(a.backend, false)?;
         let num_envs = a.envs.unwrap_or(if matches!(backend, Backend::Wgpu(_)) {
             4096
         } else {
@@ -265,7 +258,7 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
     );
     pb.set_position(t.progress.global_step);
     let kind = t.cfg.env.kind;
-    let result = gpucur::train::run(&mut t, &mut dir, &stop, &mut |t, r| {
+    let result = gpucur::train::run(&mut t, &mut dir, &stop.flag, &mut |t, r| {
         pb.set_position(r.progress.global_step);
         let recent: Vec<_> = t.recent().iter().copied().collect();
         let [ret, succ, _len, rooms, dist] = gpucur::train::episode_means(&recent, kind);
@@ -296,11 +289,14 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
         }
         Ok(Outcome::Stopped) => {
             eprintln!(
-                "stopped at step {}; continue with: gpucur train --resume {}",
+                "stopped by {} at step {} (checkpoint {}); continue with: gpucur train --resume {}",
+                stop.signal_name(),
                 t.progress.global_step,
+                last.map_or_else(|| "none".into(), |p| p.display().to_string()),
                 dir.path.display()
             );
-            Ok(())
+            drop(dir);
+            std::process::exit(stop.exit_code());
         }
         Err(e) => Err(anyhow::anyhow!(
             "{e}\n{}; metrics so far are in {}",
@@ -310,6 +306,37 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
             },
             dir.path.join("metrics.jsonl").display()
         )),
+    }
+}
+
+/// [`Backend::resolve`], printing on stderr what `auto` picked (one line).
+fn resolve_backend(choice: gpucur::gpu::BackendChoice, allow_software: bool) -> Result<Backend> {
+    let (backend, note) = Backend::resolve_explained(choice, allow_software)?;
+    if let Some(n) = note {
+        eprintln!("{n}");
+    }
+    Ok(backend)
+}
+
+/// The backend of a resumed run: `--backend` when given, else the kind its `config.json`
+/// recorded (so a CPU run is not probed for a GPU, and a GPU run stays on one).
+fn resume_backend(
+    run: &std::path::Path,
+    choice: gpucur::gpu::BackendChoice,
+    m: &ArgMatches,
+) -> Result<Backend> {
+    if !given(m, &["backend"]).is_empty() {
+        return resolve_backend(choice, false);
+    }
+    let cfg = run_dir::read_run_config(run)?;
+    match gpucur::train::recorded_backend(&cfg) {
+        Some(rec) => Backend::resolve(rec, true).with_context(|| {
+            format!(
+                "{} ran on {rec}, which is not available here; pass --backend to choose another",
+                run.display()
+            )
+        }),
+        None => resolve_backend(choice, false),
     }
 }
 
@@ -332,11 +359,16 @@ fn load_policy(
         )
     } else {
         let path = checkpoint.expect("clap requires --checkpoint without --random");
-        let ckpt = run_dir::resolve_checkpoint(path)?;
-        let c = Container::read(&ckpt)?;
-        let cfg = gpucur::train::trainer::load_config(&c, &ckpt)?;
         let device = gpucur::train::trainer::burn_device(backend)?;
-        let learner = gpucur::train::trainer::load_learner(&c, &ckpt, device)?;
+        let picked = run_dir::load_newest(path, |p, c| {
+            let cfg = gpucur::train::trainer::load_config(&c, p)?;
+            let learner = gpucur::train::trainer::load_learner(&c, p, device.clone())?;
+            Ok((cfg, learner))
+        })?;
+        for w in picked.warnings() {
+            eprintln!("{w}");
+        }
+        let (ckpt, (cfg, learner)) = (picked.path, picked.value);
         let flags = flags.to_config();
         let mut env = if flags.kind != cfg.env.kind && !given(m, &["env"]).is_empty() {
             // Another game: start from its defaults, not the checkpoint's other-game settings.
@@ -378,7 +410,7 @@ fn load_policy(
 }
 
 fn eval(a: cli::EvalArgs, m: &ArgMatches) -> Result<()> {
-    let backend = Backend::resolve(a.policy.backend, false)?;
+    let backend = resolve_backend(a.policy.backend, false)?;
     let (policy, label, env) = load_policy(&a.policy, &a.env, &backend, m)?;
     let envs = a.envs.unwrap_or(a.episodes.min(32));
     let r = gpucur::eval::evaluate(
@@ -439,7 +471,7 @@ fn eval(a: cli::EvalArgs, m: &ArgMatches) -> Result<()> {
 fn bench_train(a: cli::BenchTrainArgs) -> Result<()> {
     let env = a.env.to_config();
     let learner = learner_config(&a.learner, env.kind)?;
-    let backend = Backend::resolve(a.backend, false)?;
+    let backend = resolve_backend(a.backend, false)?;
     let counts = gpucur::bench::parse_list(&a.envs).context("--envs")?;
     if a.updates == 0 {
         bail!("--updates must be at least 1");
@@ -493,7 +525,7 @@ fn bench_train(a: cli::BenchTrainArgs) -> Result<()> {
 
 fn bench_env(a: cli::BenchEnvArgs) -> Result<()> {
     let cfg = a.env.to_config();
-    let backend = Backend::resolve(a.backend, true)?;
+    let backend = resolve_backend(a.backend, true)?;
     let envs = gpucur::bench::parse_list(&a.envs).context("--envs")?;
     if a.steps == 0 {
         anyhow::bail!("--steps must be at least 1");
@@ -551,7 +583,7 @@ fn bench_learn(a: cli::BenchLearnArgs) -> Result<()> {
     cfg.update_env_chunk = a.update_env_chunk;
     cfg.validate()?;
     gpucur::algo::LearnerConfig::validate_actions(a.actions)?;
-    let backend = Backend::resolve(a.backend, true)?;
+    let backend = resolve_backend(a.backend, true)?;
     let device = match &backend {
         Backend::Cpu => burn::tensor::Device::flex(),
         Backend::Wgpu(ctx) => ctx.burn_device()?,
@@ -627,7 +659,7 @@ fn print_row(row: &gpucur::bench::learn::LearnBenchRow, json: bool) -> Result<()
 
 fn render(a: cli::RenderArgs) -> Result<()> {
     let cfg = a.env.to_config();
-    let backend = Backend::resolve(a.backend, true)?;
+    let backend = resolve_backend(a.backend, true)?;
     gpucur::env::render_episode(&cfg, &backend, a.seed, a.steps, &a.out)
         .with_context(|| format!("rendering into {}", a.out.display()))?;
     println!("wrote {}", a.out.display());
@@ -639,7 +671,7 @@ fn coverage(a: cli::CoverageArgs, m: &ArgMatches) -> Result<()> {
         bail!("--episodes must be at least 1");
     }
     let p = &a.policy;
-    let backend = Backend::resolve(p.backend, false)?;
+    let backend = resolve_backend(p.backend, false)?;
     let (policy, label, env) = load_policy(p, &a.env, &backend, m)?;
     let spec = gpucur::viz::RunSpec {
         policy: &policy,
@@ -685,7 +717,7 @@ fn video(a: cli::VideoArgs, m: &ArgMatches) -> Result<()> {
         bail!("--max-steps must be at least 1");
     }
     let p = &a.policy;
-    let backend = Backend::resolve(p.backend, false)?;
+    let backend = resolve_backend(p.backend, false)?;
     let (policy, label, env) = load_policy(p, &a.env, &backend, m)?;
     let spec = gpucur::viz::RunSpec {
         policy: &policy,

@@ -242,6 +242,10 @@ impl Default for LearnerConfig {
     }
 }
 
+/// The widest layer a config may ask for (channels, hidden units). A sanity bound: a config
+/// read from a damaged file cannot ask for terabytes of weights.
+pub const MAX_MODEL_WIDTH: usize = 8192;
+
 impl LearnerConfig {
     /// The preset's values for `env` (ICM curiosity, LSTM policy).
     pub fn preset(preset: Preset, env: EnvKind) -> LearnerConfig {
@@ -461,6 +465,11 @@ impl LearnerConfig {
         ] {
             if v == 0 {
                 return bad(format!("{name} must be at least 1, got 0"));
+            }
+            if v > MAX_MODEL_WIDTH {
+                return bad(format!(
+                    "{name} must be at most {MAX_MODEL_WIDTH}, got {v} (a corrupt config?)"
+                ));
             }
         }
         Ok(())

@@ -14,7 +14,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::experiment::registry::{Arm, ArmKind, Experiment, Score};
-use crate::train::run_dir::{self, Container};
+use crate::train::run_dir;
 use crate::{Error, Result};
 
 /// The file each run's evaluation is written to.
@@ -91,20 +91,24 @@ fn trained_state(dir: &Path) -> Result<Option<(u64, u64)>> {
     if !dir.join("config.json").exists() {
         return Ok(None);
     }
-    let ckpt = run_dir::list_checkpoints(dir)?.pop().ok_or_else(|| {
-        Error::config(format!(
+    if run_dir::list_checkpoints(dir)?.is_empty() {
+        return Err(Error::config(format!(
             "{} holds a config.json but no checkpoint (its training died before the first \
              one); delete the directory and run the experiment again",
             dir.display()
-        ))
+        )));
+    }
+    // The checkpoint `train --resume` will continue from: the newest that loads.
+    let picked = run_dir::load_newest(dir, |ckpt, c| {
+        let cfg = crate::train::trainer::load_config(&c, ckpt)?;
+        let progress: crate::train::trainer::Progress =
+            serde_json::from_slice(c.require("progress", ckpt)?).map_err(|e| Error::Json {
+                path: ckpt.to_path_buf(),
+                source: e,
+            })?;
+        Ok((cfg, progress))
     })?;
-    let c = Container::read(&ckpt)?;
-    let cfg = crate::train::trainer::load_config(&c, &ckpt)?;
-    let progress: crate::train::trainer::Progress =
-        serde_json::from_slice(c.require("progress", &ckpt)?).map_err(|e| Error::Json {
-            path: ckpt.clone(),
-            source: e,
-        })?;
+    let (cfg, progress) = picked.value;
     Ok(Some((progress.global_step, cfg.steps_per_update())))
 }
 

@@ -106,52 +106,46 @@ struct Loaded {
     tensors: Vec<NamedParam>,
 }
 
-fn read_checkpoint(path: &Path) -> Result<Loaded> {
-    let io = |e| Error::io(path, e);
-    let mut f = std::fs::File::open(path).map_err(io)?;
-    let mut magic = [0u8; 8];
-    f.read_exact(&mut magic).map_err(io)?;
-    if &magic != MAGIC {
-        return Err(Error::Usage(format!(
-            "{}: not a gpucur learner checkpoint (bad magic bytes)",
-            path.display()
-        )));
+/// Parse a learner file held in memory. Every length is checked against the bytes that are
+/// there before anything is allocated, so no input panics or asks for unbounded memory.
+fn parse_checkpoint(bytes: &[u8], path: &Path) -> Result<Loaded> {
+    let bad = |what: String| Error::Usage(format!("{}: {what}", path.display()));
+    let mut r = bytes;
+    let mut take = |n: usize, what: &str| -> Result<&[u8]> {
+        if r.len() < n {
+            return Err(bad(format!("learner checkpoint truncated while reading {what}")));
+        }
+        let (a, b) = r.split_at(n);
+        r = b;
+        Ok(a)
+    };
+    if take(8, "the magic bytes")? != MAGIC {
+        return Err(bad(
+            "not a gpucur learner checkpoint (bad magic bytes)".into(),
+        ));
     }
-    let mut b4 = [0u8; 4];
-    f.read_exact(&mut b4).map_err(io)?;
-    let format = u32::from_le_bytes(b4);
+    let format = u32::from_le_bytes(take(4, "the format")?.try_into().expect("4 bytes"));
     if format != FORMAT {
-        return Err(Error::Usage(format!(
-            "{}: checkpoint format {format}, this build reads format {FORMAT}",
-            path.display()
+        return Err(bad(format!(
+            "checkpoint format {format}, this build reads format {FORMAT}"
         )));
     }
-    let mut b8 = [0u8; 8];
-    f.read_exact(&mut b8).map_err(io)?;
-    let hlen = u64::from_le_bytes(b8) as usize;
-    if hlen > 64 << 20 {
-        return Err(Error::Usage(format!(
-            "{}: checkpoint header of {hlen} bytes is implausible (corrupt file?)",
-            path.display()
-        )));
-    }
-    let mut hbuf = vec![0u8; hlen];
-    f.read_exact(&mut hbuf).map_err(io)?;
-    let header: Header = serde_json::from_slice(&hbuf).map_err(|source| Error::Json {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let mut tensors = Vec::with_capacity(header.tensors.len());
-    for e in &header.tensors {
-        let n: usize = e.shape.iter().product();
-        let mut buf = vec![0u8; n * 4];
-        f.read_exact(&mut buf).map_err(|err| {
-            Error::Usage(format!(
-                "{}: checkpoint truncated while reading {}: {err}",
-                path.display(),
-                e.name
-            ))
+    let hlen = u64::from_le_bytes(take(8, "the header length")?.try_into().expect("8 bytes"));
+    let hlen = usize::try_from(hlen).unwrap_or(usize::MAX);
+    let header: Header =
+        serde_json::from_slice(take(hlen, "the header")?).map_err(|source| Error::Json {
+            path: path.to_path_buf(),
+            source,
         })?;
+    let mut tensors = Vec::with_capacity(header.tensors.len().min(4096));
+    for e in &header.tensors {
+        let n = e
+            .shape
+            .iter()
+            .try_fold(1usize, |n, d| n.checked_mul(*d))
+            .and_then(|n| n.checked_mul(4))
+            .unwrap_or(usize::MAX);
+        let buf = take(n, &e.name)?;
         tensors.push(NamedParam {
             path: e.name.clone(),
             shape: e.shape.clone(),
@@ -161,16 +155,21 @@ fn read_checkpoint(path: &Path) -> Result<Loaded> {
                 .collect(),
         });
     }
-    let mut rest = Vec::new();
-    f.read_to_end(&mut rest).map_err(io)?;
-    if !rest.is_empty() {
-        return Err(Error::Usage(format!(
-            "{}: {} unexpected bytes after the last tensor",
-            path.display(),
-            rest.len()
+    if !r.is_empty() {
+        return Err(bad(format!(
+            "{} unexpected bytes after the last tensor",
+            r.len()
         )));
     }
     Ok(Loaded { header, tensors })
+}
+
+fn read_checkpoint(path: &Path) -> Result<Loaded> {
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_to_end(&mut bytes))
+        .map_err(|e| Error::io(path, e))?;
+    parse_checkpoint(&bytes, path)
 }
 
 /// The parameters under `prefix/` with the prefix removed.
@@ -200,9 +199,9 @@ fn restore_adam(adam: &mut Adam, tensors: &[NamedParam], prefix: &str, step: u64
 }
 
 impl Learner {
-    /// Write the complete learner (config, weights, optimiser state, counters) to `path`,
-    /// atomically (a temporary file next to it, then a rename).
-    pub fn save(&self, path: &Path) -> Result<()> {
+    /// The complete learner (config, weights, optimiser state, counters) as the bytes of a
+    /// learner checkpoint (what [`Learner::save`] writes and [`Learner::from_bytes`] reads).
+    pub fn to_bytes(&self) -> Result<Vec<u8>> {
         let mut tensors: Vec<NamedParam> = Vec::new();
         let mut add = |prefix: &str, v: Vec<NamedParam>| {
             tensors.extend(v.into_iter().map(|mut p| {
@@ -239,28 +238,33 @@ impl Learner {
                 })
                 .collect(),
         };
-        let hbytes = serde_json::to_vec(&header).map_err(|source| Error::Json {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let hbytes = serde_json::to_vec(&header).expect("the header serialises");
+        let mut out = Vec::with_capacity(
+            20 + hbytes.len() + tensors.iter().map(|t| 4 * t.values.len()).sum::<usize>(),
+        );
+        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(&FORMAT.to_le_bytes());
+        out.extend_from_slice(&(hbytes.len() as u64).to_le_bytes());
+        out.extend_from_slice(&hbytes);
+        for t in &tensors {
+            out.extend(t.values.iter().flat_map(|v| v.to_le_bytes()));
+        }
+        Ok(out)
+    }
+
+    /// Write [`Learner::to_bytes`] to `path`, atomically (a temporary file next to it, then a
+    /// rename).
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let bytes = self.to_bytes()?;
         let tmp = path.with_extension(format!("tmp{}", std::process::id()));
         let io = |e| Error::io(&tmp, e);
-        {
-            let f = std::fs::File::create(&tmp).map_err(io)?;
-            let mut w = std::io::BufWriter::new(f);
-            w.write_all(MAGIC).map_err(io)?;
-            w.write_all(&FORMAT.to_le_bytes()).map_err(io)?;
-            w.write_all(&(hbytes.len() as u64).to_le_bytes())
-                .map_err(io)?;
-            w.write_all(&hbytes).map_err(io)?;
-            for t in &tensors {
-                let bytes: Vec<u8> = t.values.iter().flat_map(|v| v.to_le_bytes()).collect();
-                w.write_all(&bytes).map_err(io)?;
-            }
-            let f = w
-                .into_inner()
-                .map_err(|e| Error::io(&tmp, e.into_error()))?;
-            f.sync_all().map_err(io)?;
+        let written = std::fs::File::create(&tmp).and_then(|mut f| {
+            f.write_all(&bytes)?;
+            f.sync_all()
+        });
+        if let Err(e) = written {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(io(e));
         }
         std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))?;
         Ok(())
@@ -269,7 +273,16 @@ impl Learner {
     /// A learner exactly as it was saved (config, weights, optimiser state, counters), on
     /// `device`. Continuing it gives the same updates as the uninterrupted learner.
     pub fn load(path: &Path, device: Device) -> Result<Learner> {
-        let Loaded { header, tensors } = read_checkpoint(path)?;
+        Self::from_loaded(read_checkpoint(path)?, path, device)
+    }
+
+    /// [`Learner::load`] from bytes in memory; `path` names them in errors.
+    pub fn from_bytes(bytes: &[u8], path: &Path, device: Device) -> Result<Learner> {
+        Self::from_loaded(parse_checkpoint(bytes, path)?, path, device)
+    }
+
+    fn from_loaded(loaded: Loaded, path: &Path, device: Device) -> Result<Learner> {
+        let Loaded { header, tensors } = loaded;
         let mut l = Learner::new(
             header.config.clone(),
             header.num_actions,
@@ -309,7 +322,16 @@ impl Learner {
     /// Replace the weights of `parts` with a checkpoint's (fine-tuning: optimiser state and
     /// counters stay this learner's). The networks must have the same shapes.
     pub fn load_parts(&mut self, path: &Path, parts: &[Part]) -> Result<()> {
-        let Loaded { header, tensors } = read_checkpoint(path)?;
+        self.load_parts_from(read_checkpoint(path)?, path, parts)
+    }
+
+    /// [`Learner::load_parts`] from the bytes of a learner checkpoint; `path` names them.
+    pub fn load_parts_from_bytes(&mut self, bytes: &[u8], path: &Path, parts: &[Part]) -> Result<()> {
+        self.load_parts_from(parse_checkpoint(bytes, path)?, path, parts)
+    }
+
+    fn load_parts_from(&mut self, loaded: Loaded, path: &Path, parts: &[Part]) -> Result<()> {
+        let Loaded { header, tensors } = loaded;
         let what = |w: &str| format!("{}: {w}", path.display());
         for part in parts {
             match part {

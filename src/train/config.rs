@@ -31,11 +31,22 @@ pub struct TrainConfig {
     pub checkpoint_minutes: f64,
 }
 
+/// Most envs a run may have (a sanity bound on configs read from files).
+pub const MAX_ENVS: usize = 1 << 20;
+/// Longest rollout a run may have.
+pub const MAX_ROLLOUT: usize = 1 << 16;
+
 impl TrainConfig {
     /// Check values and combinations; every error names the flag.
     pub fn validate(&self) -> Result<()> {
         if self.num_envs == 0 {
             return Err(Error::config("--envs must be at least 1"));
+        }
+        if self.num_envs > MAX_ENVS || self.rollout > MAX_ROLLOUT {
+            return Err(Error::config(format!(
+                "--envs {} / --rollout {}: at most {MAX_ENVS} envs and {MAX_ROLLOUT} steps",
+                self.num_envs, self.rollout
+            )));
         }
         if self.rollout == 0 {
             return Err(Error::config("--rollout must be at least 1"));

@@ -1,7 +1,7 @@
 //! `gpucur train`: synchronous batched rollouts on the device, ICM + A2C updates, and run
 //! directories with metrics and atomic checkpoints.
 //!
-//! [`run`] drives a [`Trainer`] until `total_steps`, a stop request (Ctrl-C) or an error:
+//! [`run`] drives a [`Trainer`] until `total_steps`, a stop request (SIGINT / SIGTERM) or an error:
 //! a metrics row after every update, a checkpoint every `checkpoint_every` updates or
 //! `checkpoint_minutes`, at the end and on a stop. A diverged update (NaN/Inf loss) stops
 //! the run with [`crate::Error::Diverged`] and writes nothing more, so the last checkpoint
@@ -20,7 +20,7 @@ pub use trainer::{Progress, Timing, Trainer, UpdateReport};
 
 use crate::env::{EnvKind, EpisodeSummary};
 use crate::error::Result;
-use run_dir::{Container, RunDir};
+use run_dir::RunDir;
 
 /// The metric names of `metrics.jsonl`, stable across versions.
 pub const METRIC_NAMES: &[&str] = &[
@@ -117,7 +117,7 @@ pub fn metrics_row(r: &UpdateReport, time: f64, sps: f64, kind: EnvKind) -> serd
 pub enum Outcome {
     /// `total_steps` reached.
     Finished,
-    /// A stop was requested (Ctrl-C); a checkpoint was written.
+    /// A stop was requested (SIGINT or SIGTERM); a checkpoint was written.
     Stopped,
 }
 
@@ -148,15 +148,49 @@ fn save(t: &mut Trainer, dir: &RunDir, elapsed: f64) -> Result<PathBuf> {
     dir.save_checkpoint(t.progress.update, &c.to_bytes())
 }
 
-/// Open a run directory to continue it: the trainer restored from its latest checkpoint, and
-/// the directory (its metrics cut back to that checkpoint's step).
-pub fn resume(path: &Path, backend: crate::gpu::Backend) -> Result<(Trainer, RunDir)> {
-    let (mut dir, _cfg) = RunDir::open(path)?;
-    let ckpt = run_dir::resolve_checkpoint(path)?;
-    let c = Container::read(&ckpt)?;
-    let t = Trainer::restore(&c, &ckpt, backend)?;
-    dir.truncate_metrics_after(t.progress.global_step)?;
-    Ok((t, dir))
+/// A run directory opened to continue it.
+pub struct Resumed {
+    /// The trainer restored from the newest checkpoint that loads.
+    pub trainer: Trainer,
+    /// The directory, its metrics cut back to that checkpoint's step.
+    pub dir: RunDir,
+    /// The checkpoint used, and newer ones skipped because they did not load.
+    pub checkpoint: run_dir::Picked<()>,
+    /// The run's `config.json`.
+    pub config: serde_json::Value,
+}
+
+/// Open a run directory to continue it from its newest checkpoint that loads (a corrupt newest
+/// one falls back to the one before, see [`run_dir::load_newest`]).
+pub fn resume(path: &Path, backend: crate::gpu::Backend) -> Result<Resumed> {
+    let (mut dir, config) = RunDir::open(path)?;
+    let picked = run_dir::load_newest(path, |p, c| Trainer::restore(&c, p, backend.clone()))?;
+    let run_dir::Picked {
+        path: ckpt,
+        value: trainer,
+        skipped,
+    } = picked;
+    dir.truncate_metrics_after(trainer.progress.global_step)?;
+    Ok(Resumed {
+        trainer,
+        dir,
+        checkpoint: run_dir::Picked {
+            path: ckpt,
+            value: (),
+            skipped,
+        },
+        config,
+    })
+}
+
+/// The backend a run directory's `config.json` says it ran on (`"cpu"` or `"wgpu"`), if it
+/// says one.
+pub fn recorded_backend(config: &serde_json::Value) -> Option<crate::gpu::BackendChoice> {
+    match config.get("backend")?.as_str()? {
+        "cpu" => Some(crate::gpu::BackendChoice::Cpu),
+        "wgpu" => Some(crate::gpu::BackendChoice::Wgpu),
+        _ => None,
+    }
 }
 
 /// Train until `t.cfg.total_steps`, `stop`, or an error. `on_update` sees every report (the

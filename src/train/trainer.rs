@@ -251,17 +251,7 @@ impl Trainer {
     pub fn init_from(&mut self, checkpoint: &Path, parts: &[Part]) -> Result<()> {
         let c = Container::read(checkpoint)?;
         let bytes = c.require("learner", checkpoint)?;
-        let tmp = std::env::temp_dir().join(format!("gpucur-init-{}.bin", std::process::id()));
-        std::fs::write(&tmp, bytes).map_err(|e| Error::io(&tmp, e))?;
-        let r = self.learner.load_parts(&tmp, parts);
-        let _ = std::fs::remove_file(&tmp);
-        r.map_err(|e| match e {
-            Error::Usage(m) => Error::Usage(m.replace(
-                &tmp.display().to_string(),
-                &checkpoint.display().to_string(),
-            )),
-            other => other,
-        })
+        self.learner.load_parts_from_bytes(bytes, checkpoint, parts)
     }
 
     /// Recent finished episodes (at most [`RECENT_EPISODES`]).
@@ -343,11 +333,7 @@ impl Trainer {
             "progress",
             serde_json::to_vec(&self.progress).expect("progress serialises"),
         );
-        let tmp = std::env::temp_dir().join(format!("gpucur-ckpt-{}.bin", std::process::id()));
-        self.learner.save(&tmp)?;
-        let bytes = std::fs::read(&tmp).map_err(|e| Error::io(&tmp, e));
-        let _ = std::fs::remove_file(&tmp);
-        c.put("learner", bytes?);
+        c.put("learner", self.learner.to_bytes()?);
         c.put("env", self.driver.env.save_state()?);
         c.put("policy_state", policy_state_bytes(&self.state)?);
         Ok(c)
@@ -376,19 +362,19 @@ impl Trainer {
 
 /// The learner stored in a checkpoint, on `device`.
 pub fn load_learner(c: &Container, path: &Path, device: Device) -> Result<Learner> {
-    let tmp = std::env::temp_dir().join(format!("gpucur-learner-{}.bin", std::process::id()));
-    std::fs::write(&tmp, c.require("learner", path)?).map_err(|e| Error::io(&tmp, e))?;
-    let learner = Learner::load(&tmp, device);
-    let _ = std::fs::remove_file(&tmp);
-    learner
+    Learner::from_bytes(c.require("learner", path)?, path, device)
 }
 
 /// The training config stored in a checkpoint.
 pub fn load_config(c: &Container, path: &Path) -> Result<TrainConfig> {
-    serde_json::from_slice(c.require("config", path)?).map_err(|e| Error::Json {
-        path: path.to_path_buf(),
-        source: e,
-    })
+    let cfg: TrainConfig =
+        serde_json::from_slice(c.require("config", path)?).map_err(|e| Error::Json {
+            path: path.to_path_buf(),
+            source: e,
+        })?;
+    cfg.validate()
+        .map_err(|e| Error::config(format!("{}: {e}", path.display())))?;
+    Ok(cfg)
 }
 
 /// `h` then `c`, little-endian f32 (empty for the feed-forward policy).

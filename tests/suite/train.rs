@@ -625,7 +625,9 @@ fn stop_request_checkpoints_and_resume_finishes() {
         rd.checkpoint_path(2)
     );
     drop((t, rd));
-    let (mut t, mut rd) = train::resume(&dir, Backend::Cpu).unwrap();
+    let r = train::resume(&dir, Backend::Cpu).unwrap();
+    assert!(r.checkpoint.skipped.is_empty());
+    let (mut t, mut rd) = (r.trainer, r.dir);
     assert_eq!(t.progress.update, 2);
     let stop = AtomicBool::new(false);
     assert_eq!(
