@@ -4,6 +4,7 @@
 
 mod common;
 mod experiment;
+mod fuzz;
 mod interop;
 mod layout;
 mod learner;
@@ -18,6 +19,7 @@ mod platformer_script;
 mod platformer_twin;
 mod plot;
 mod ppo;
+mod reliability;
 mod rng;
 mod train;
 mod viz;
