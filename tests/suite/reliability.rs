@@ -300,6 +300,52 @@ fn sigterm_checkpoints_the_current_update_and_exits() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Ctrl-C (SIGINT) stops the same way with status 130; a second signal during the stop exits
+/// at once, without waiting for the update.
+#[test]
+fn sigint_stops_with_130_and_a_second_signal_exits_at_once() {
+    for twice in [false, true] {
+        let dir = tmp(&format!("sigint-{twice}"));
+        // Updates of a few hundred ms, so that the second signal comes while one runs.
+        let mut child = Command::new(env!("CARGO_BIN_EXE_gpucur"))
+            .args(["train", "--backend", "cpu", "--steps", "100000000", "--task", "dense"])
+            .args(["--envs", "32", "--rollout", "20", "--channels", "16"])
+            .arg("--out")
+            .arg(&dir)
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let t0 = Instant::now();
+        while rows(&dir).is_empty() {
+            assert!(t0.elapsed() < Duration::from_secs(120), "no progress");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let pid = child.id() as libc::pid_t;
+        // SAFETY: kill(2) on our own, still running, child.
+        unsafe { libc::kill(pid, libc::SIGINT) };
+        if twice {
+            std::thread::sleep(Duration::from_millis(5));
+            // SAFETY: as above; a stopping child waits for its update to end.
+            unsafe { libc::kill(pid, libc::SIGTERM) };
+        }
+        let status = child.wait().unwrap();
+        let mut err = String::new();
+        std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+        if twice {
+            assert_eq!(status.code(), Some(143), "{err}");
+            assert!(err.contains("second signal (SIGTERM): exiting at once"), "{err}");
+            assert!(!err.contains("stopped by"), "{err}");
+        } else {
+            assert_eq!(status.code(), Some(130), "{err}");
+            assert!(err.contains("stopped by Ctrl-C (SIGINT) at step"), "{err}");
+            let last = rows(&dir).last().unwrap()["update"].as_u64().unwrap();
+            let ckpt = run_dir::list_checkpoints(&dir).unwrap().pop().unwrap();
+            assert_eq!(ckpt, dir.join(format!("checkpoints/ckpt_{last:09}.bin")));
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
 fn error_lines(out: &Output) -> Vec<String> {
     String::from_utf8_lossy(&out.stderr)
         .lines()
