@@ -5,7 +5,8 @@
 //! (32 × 288 × 9 for the last layer), its backward as a transposed convolution built the same
 //! way, and ELU as five element-wise passes; on this network that made the whole update about
 //! three times slower than PyTorch on the same two cores. Here a layer is one batched
-//! im2col + GEMM (the `gemm` crate, the one burn-flex itself uses) over chunks of ~2,048 output
+//! im2col + GEMM ([`super::gemm512`]'s AVX-512 kernel where the CPU has it, else the `gemm`
+//! crate, the one burn-flex itself uses) over chunks of ~2,048 output
 //! pixels, bias and ELU fused into the same pass, and the backward is
 //! `dz = dy · ELU'(z)` (from the output: `ELU'(z) = 1` where `y > 0`, else `y + 1`),
 //! `dW = im2colᵀ · dz`, `db = Σ dz`, `dx = col2im(dz · Wᵀ)`. Chunks run in parallel on rayon's
@@ -122,59 +123,79 @@ fn flex_tensor(data: Vec<f32>, shape: Vec<usize>) -> FlexTensor {
 /// Rows `[nb · Ho · Wo, 9 Cin]` of the im2col matrix for images `b0 .. b0 + nb`.
 fn im2col(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut [f32]) {
     assert_eq!(cols.len(), nb * g.pix() * g.k());
-    // Fixed channel counts let the per-tap copies compile to a few vector moves.
-    match g.cin {
-        4 => im2col_c::<4>(x, g, b0, nb, cols),
-        32 => im2col_c::<32>(x, g, b0, nb, cols),
-        _ => im2col_dyn(x, g, b0, nb, cols, g.cin),
+    assert!(x.len() >= (b0 + nb) * g.h * g.w * g.cin);
+    // Fixed channel counts let the per-tap copies compile to a few vector moves; with AVX-512
+    // a 16-channel tap is one register.
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512; the asserts above bound every index `im2col_body` uses.
+        unsafe { im2col_avx512(x, g, b0, nb, cols) };
+        return;
+    }
+    // SAFETY: as above.
+    unsafe { im2col_any(x, g, b0, nb, cols) };
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn im2col_avx512(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut [f32]) {
+    unsafe { im2col_any(x, g, b0, nb, cols) };
+}
+
+/// # Safety
+/// `x` holds images `.. b0 + nb` and `cols` exactly their rows (checked by [`im2col`]).
+#[inline(always)]
+unsafe fn im2col_any(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut [f32]) {
+    unsafe {
+        match g.cin {
+            4 => im2col_body::<4>(x, g, b0, nb, cols, 4),
+            16 => im2col_body::<16>(x, g, b0, nb, cols, 16),
+            32 => im2col_body::<32>(x, g, b0, nb, cols, 32),
+            c => im2col_body::<0>(x, g, b0, nb, cols, c),
+        }
     }
 }
 
+/// One tap (`cin` values) per copy; `C > 0` fixes the count at compile time.
+///
+/// # Safety
+/// As [`im2col_any`].
 #[inline(always)]
-fn im2col_body(
+unsafe fn im2col_body<const C: usize>(
     x: &[f32],
     g: &Geom,
     b0: usize,
     nb: usize,
     cols: &mut [f32],
     cin: usize,
-    copy: impl Fn(&mut [f32], &[f32]),
 ) {
+    let cin = if C > 0 { C } else { cin };
     let k = 9 * cin;
-    let mut row = 0;
+    let (xp, mut dst) = (x.as_ptr(), cols.as_mut_ptr());
     for b in b0..b0 + nb {
         for oy in 0..g.ho {
             for ox in 0..g.wo {
-                let dst = &mut cols[row * k..(row + 1) * k];
                 for ky in 0..3 {
                     let iy = 2 * oy + ky; // padded coordinate: the image row is iy - 1
                     for kx in 0..3 {
                         let ix = 2 * ox + kx;
-                        let d = &mut dst[(ky * 3 + kx) * cin..(ky * 3 + kx + 1) * cin];
-                        if iy >= 1 && iy <= g.h && ix >= 1 && ix <= g.w {
-                            let s = ((b * g.h + iy - 1) * g.w + ix - 1) * cin;
-                            copy(d, &x[s..s + cin]);
-                        } else {
-                            d.fill(0.0);
+                        // SAFETY: `dst` walks `cols` row by row, tap by tap (`cols.len()` is
+                        // rows × k); `s` is inside image `b` of `x` when the tap is inside.
+                        unsafe {
+                            let d = dst.add((ky * 3 + kx) * cin);
+                            if iy >= 1 && iy <= g.h && ix >= 1 && ix <= g.w {
+                                let s = xp.add(((b * g.h + iy - 1) * g.w + ix - 1) * cin);
+                                std::ptr::copy_nonoverlapping(s, d, cin);
+                            } else {
+                                std::ptr::write_bytes(d, 0, cin);
+                            }
                         }
                     }
                 }
-                row += 1;
+                dst = unsafe { dst.add(k) };
             }
         }
     }
-}
-
-fn im2col_c<const C: usize>(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut [f32]) {
-    im2col_body(x, g, b0, nb, cols, C, |d, s| {
-        let d: &mut [f32; C] = d.try_into().expect("C channels");
-        let s: &[f32; C] = s.try_into().expect("C channels");
-        *d = *s;
-    });
-}
-
-fn im2col_dyn(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut [f32], cin: usize) {
-    im2col_body(x, g, b0, nb, cols, cin, |d, s| d.copy_from_slice(s));
 }
 
 /// Add the rows of `cols` (`[nb · Ho · Wo, 9 Cin]`) back into `dx`, the images of one chunk
@@ -182,6 +203,7 @@ fn im2col_dyn(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut [f32], cin: 
 fn col2im(cols: &[f32], g: &Geom, nb: usize, dx: &mut [f32]) {
     match g.cin {
         4 => col2im_body(cols, g, nb, dx, 4, add_c::<4>),
+        16 => col2im_body(cols, g, nb, dx, 16, add_c::<16>),
         32 => col2im_body(cols, g, nb, dx, 32, add_c::<32>),
         c => col2im_body(cols, g, nb, dx, c, |d, s| {
             for (d, v) in d.iter_mut().zip(s) {
@@ -290,6 +312,13 @@ unsafe fn matmul_into(
 ) {
     assert!(m == 0 || k == 0 || lhs.len() > (m - 1) * lhs_rs + (k - 1) * lhs_cs);
     assert!(n == 0 || k == 0 || rhs.len() > (k - 1) * rhs_rs + (n - 1) * rhs_cs);
+    #[cfg(target_arch = "x86_64")]
+    if super::gemm512::available() && (lhs_rs == 1 || lhs_cs == 1) {
+        // SAFETY: AVX-512 is present, the asserts above bound every read, and the caller's
+        // contract on `dst` is the one `gemm512::gemm` needs.
+        unsafe { super::gemm512::gemm(m, n, k, dst, lhs, lhs_rs, lhs_cs, rhs, rhs_rs, rhs_cs) };
+        return;
+    }
     // SAFETY: the asserts keep every index gemm reads inside `lhs` and `rhs`; the caller
     // guarantees `dst` (m × n, row-major) is writable and unaliased. With `read_dst = false`
     // gemm only writes `dst`.
@@ -397,6 +426,12 @@ fn expm1_nonpositive(z: f32) -> f32 {
 /// (detected at run time; the generic build targets SSE2).
 fn bias_elu(y: &mut [f32], bias: &[f32]) {
     #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU supports the features the function is compiled for.
+        unsafe { bias_elu_avx512(y, bias) };
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU supports the features the function is compiled for.
         unsafe { bias_elu_avx2(y, bias) };
@@ -417,8 +452,15 @@ fn bias_elu_generic(y: &mut [f32], bias: &[f32]) {
 }
 
 #[cfg(target_arch = "x86_64")]
+#[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn bias_elu_avx2(y: &mut [f32], bias: &[f32]) {
+    bias_elu_generic(y, bias);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn bias_elu_avx512(y: &mut [f32], bias: &[f32]) {
     bias_elu_generic(y, bias);
 }
 

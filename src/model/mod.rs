@@ -13,6 +13,8 @@ use burn::tensor::Tensor;
 
 pub mod encoder;
 pub mod fastconv;
+#[cfg(target_arch = "x86_64")]
+pub mod gemm512;
 pub mod icm;
 pub mod init;
 pub mod obs;

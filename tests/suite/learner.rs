@@ -948,14 +948,22 @@ fn checkpoint_round_trip_resumes_exactly_and_loads_parts() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// 6 channels takes the general im2col path; 16 and 32 (the `fast` runs' and the paper's
+/// width) take the fixed-width copies.
 #[test]
 fn fused_cpu_convolutions_match_burn_conv2d_forward_and_backward() {
+    for channels in [6, 16, 32] {
+        fused_convolutions_match_burn(channels);
+    }
+}
+
+fn fused_convolutions_match_burn(channels: usize) {
     use gpucur::model::encoder::{ConvPath, Encoder};
     use gpucur::model::init::Init;
     let dev = flex();
     let ad = dev.clone().autodiff();
     let cfg = ModelConfig {
-        channels: 6,
+        channels,
         ..ModelConfig::default()
     };
     let enc = Encoder::new(&cfg, &mut Init::new(3, 4, &ad));
