@@ -2,8 +2,10 @@
 //! processes, `--jobs` at a time with the CPU threads split between them, then summarise.
 //!
 //! A child's stdout and stderr go to `{run}/{train,resume,eval}.log`; an evaluation's JSON line
-//! becomes `{run}/eval.json`. Ctrl-C reaches the children too: a training child checkpoints and
-//! stops, and the experiment stops after it; running it again resumes.
+//! becomes `{run}/eval.json`. The children run in their own process group, and a signal to the
+//! experiment (Ctrl-C, or `kill -INT` of its pid alone) is passed on to them once: a training
+//! child checkpoints and stops, and the experiment stops after it; running it again resumes. A
+//! second signal is passed on too, and the children stop at once.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -192,8 +194,11 @@ fn execute(plan: &Plan, jobs: usize) -> Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
-        ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst))
-            .context("installing the Ctrl-C handler")?;
+        ctrlc::set_handler(move || {
+            stop.store(true, Ordering::SeqCst);
+            signal_children();
+        })
+        .context("installing the Ctrl-C handler")?;
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = (cores / jobs).max(1);
@@ -268,6 +273,19 @@ fn worker(
     }
 }
 
+/// Pids of the children now running (each in a process group of its own, so a terminal's Ctrl-C
+/// reaches them only through [`signal_children`], exactly once).
+static CHILDREN: Mutex<Vec<u32>> = Mutex::new(Vec::new());
+
+/// Pass SIGINT on to every running child.
+fn signal_children() {
+    let pids = CHILDREN.lock().map(|c| c.clone()).unwrap_or_default();
+    for pid in pids {
+        // SAFETY: kill(2) with a pid of our own child and a valid signal number.
+        unsafe { libc::kill(pid as libc::pid_t, libc::SIGINT) };
+    }
+}
+
 /// Run one run's steps in order, each a child `gpucur` with its log in the run directory.
 fn run_one(r: &PlannedRun, threads: usize, stop: &AtomicBool) -> Result<()> {
     std::fs::create_dir_all(&r.dir).with_context(|| format!("creating {}", r.dir.display()))?;
@@ -295,14 +313,33 @@ fn run_one(r: &PlannedRun, threads: usize, stop: &AtomicBool) -> Result<()> {
         } else {
             Stdio::from(log.try_clone()?)
         };
-        let child = Command::new(&exe)
-            .args(&s.args)
+        let mut cmd = Command::new(&exe);
+        cmd.args(&s.args)
             .env("RAYON_NUM_THREADS", threads.to_string())
             .stdout(stdout)
-            .stderr(Stdio::from(log))
-            .spawn()
-            .with_context(|| format!("starting gpucur {}", s.what))?;
-        let out = child.wait_with_output()?;
+            .stderr(Stdio::from(log));
+        std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+        let child = {
+            // Registered under the lock it was spawned under: a signal between the two finds it.
+            let mut children = CHILDREN.lock().expect("no thread panics holding it");
+            let child = cmd
+                .spawn()
+                .with_context(|| format!("starting gpucur {}", s.what))?;
+            children.push(child.id());
+            if stop.load(Ordering::SeqCst) {
+                // The signal came between the check above and the spawn.
+                // SAFETY: kill(2) with our child's pid and a valid signal number.
+                unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+            }
+            child
+        };
+        let pid = child.id();
+        let out = child.wait_with_output();
+        CHILDREN
+            .lock()
+            .expect("no thread panics holding it")
+            .retain(|&p| p != pid);
+        let out = out?;
         if !out.status.success() {
             bail!(
                 "gpucur {} exited with {}; see {}",

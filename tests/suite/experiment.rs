@@ -305,3 +305,48 @@ fn experiment_refuses_bad_input_with_clear_messages() {
     );
     std::fs::remove_dir_all(&out).ok();
 }
+
+/// A signal to the experiment's pid alone (a scheduler's, or `kill -INT`), not to its process
+/// group, reaches the training child: it checkpoints at the update it is in and the experiment
+/// exits in seconds, saying how to resume.
+#[test]
+fn sigint_to_the_experiment_alone_checkpoints_its_training_child() {
+    let out = tmp("sigint");
+    let o = out.to_str().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gpucur"))
+        .args([
+            "experiment", "fig5-dense", "--arms", "icm", "--seeds", "1", "--steps", "100M",
+            "--backend", "cpu", "--jobs", "1", "--out", o, "--", "--envs", "2", "--rollout",
+            "16", "--channels", "4", "--ff-hidden", "16", "--icm-hidden", "16",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let metrics = out.join("icm__s0").join("metrics.jsonl");
+    let t0 = std::time::Instant::now();
+    // Wait until the child has finished a few updates.
+    while std::fs::read_to_string(&metrics).map_or(0, |m| m.lines().count()) < 3 {
+        assert!(t0.elapsed().as_secs() < 120, "the training child never logged an update");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    // SAFETY: kill(2) with the pid of our own child process.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+    let t1 = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t1.elapsed().as_secs() < 30, "the experiment did not stop after SIGINT");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    assert!(!status.success(), "an interrupted experiment exits non-zero");
+    assert!(err.contains("interrupted"), "{err}");
+    let log = std::fs::read_to_string(out.join("icm__s0").join("train.log")).unwrap();
+    assert!(log.contains("stopped at step"), "the child did not checkpoint:\n{log}");
+    let ckpts = std::fs::read_dir(out.join("icm__s0").join("checkpoints")).unwrap().count();
+    assert!(ckpts >= 1, "no checkpoint written");
+    std::fs::remove_dir_all(&out).ok();
+}
