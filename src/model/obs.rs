@@ -59,18 +59,35 @@ pub fn unpack(packed: Tensor<2, Int>) -> Tensor<4> {
     );
     let device = packed.device();
     if crate::model::fastconv::is_flex(&device) {
-        let words = packed
-            .into_data()
-            .try_into_vec_as::<i64>()
-            .expect("Int tensor data converts to i64");
-        let mut px = Vec::with_capacity(b * OBS_BYTES);
-        for w in words {
-            let w = w as u32;
-            px.extend(
-                [w & 255, (w >> 8) & 255, (w >> 16) & 255, w >> 24].map(|v| v as f32 / 255.0),
-            );
+        let data = packed.into_data();
+        let words: Vec<u32> = match data.dtype() {
+            DType::I32 => data.try_into_vec::<i32>().expect("I32 data"),
+            _ => data
+                .try_into_vec_as::<i64>()
+                .expect("Int tensor data converts to i64")
+                .into_iter()
+                .map(|w| w as i32)
+                .collect(),
         }
-        return Tensor::from_data(TensorData::new(px, [b, STACK, FRAME, FRAME]), &device);
+        .into_iter()
+        .map(|w| w as u32)
+        .collect();
+        // Written channels-last ([B, 42, 42, 4]) and returned as its [B, 4, 42, 42] view: the
+        // fused CPU encoder wants NHWC, and a permuted view of NHWC memory needs no copy there.
+        // A word's four pixels are consecutive in one frame (42 · 42 is a multiple of 4).
+        let plane_words = FRAME * FRAME / 4;
+        let mut px = vec![0.0f32; b * OBS_BYTES];
+        for (env_words, out) in words.chunks_exact(OBS_WORDS).zip(px.chunks_exact_mut(OBS_BYTES)) {
+            for (c, frame) in env_words.chunks_exact(plane_words).enumerate() {
+                for (i, &w) in frame.iter().enumerate() {
+                    for k in 0..4 {
+                        out[(4 * i + k) * STACK + c] = ((w >> (8 * k)) & 255) as f32 / 255.0;
+                    }
+                }
+            }
+        }
+        return Tensor::<4>::from_data(TensorData::new(px, [b, FRAME, FRAME, STACK]), &device)
+            .permute([0, 3, 1, 2]);
     }
     let bytes: Vec<Tensor<2, Int>> = (0..4)
         .map(|k| {
