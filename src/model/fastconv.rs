@@ -156,7 +156,9 @@ unsafe fn im2col_any(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut [f32]
     }
 }
 
-/// One tap (`cin` values) per copy; `C > 0` fixes the count at compile time.
+/// One copy per kernel row: in NHWC the three taps `kx = 0, 1, 2` of a kernel row are
+/// `3 · cin` consecutive input values, and consecutive values of the im2col row too. `C > 0`
+/// fixes the channel count at compile time.
 ///
 /// # Safety
 /// As [`im2col_any`].
@@ -175,20 +177,27 @@ unsafe fn im2col_body<const C: usize>(
     for b in b0..b0 + nb {
         for oy in 0..g.ho {
             for ox in 0..g.wo {
+                // Padded coordinates: image row iy - 1, image column ix - 1; the taps of a row
+                // are columns 2 ox + kx, and those outside 1 ..= w are zero.
+                let lo = usize::from(ox == 0);
+                let hi = 3.min(g.w + 1 - 2 * ox);
                 for ky in 0..3 {
-                    let iy = 2 * oy + ky; // padded coordinate: the image row is iy - 1
-                    for kx in 0..3 {
-                        let ix = 2 * ox + kx;
-                        // SAFETY: `dst` walks `cols` row by row, tap by tap (`cols.len()` is
-                        // rows × k); `s` is inside image `b` of `x` when the tap is inside.
-                        unsafe {
-                            let d = dst.add((ky * 3 + kx) * cin);
-                            if iy >= 1 && iy <= g.h && ix >= 1 && ix <= g.w {
-                                let s = xp.add(((b * g.h + iy - 1) * g.w + ix - 1) * cin);
-                                std::ptr::copy_nonoverlapping(s, d, cin);
-                            } else {
-                                std::ptr::write_bytes(d, 0, cin);
-                            }
+                    let iy = 2 * oy + ky;
+                    // SAFETY: `dst` walks `cols` row by row (`cols.len()` is rows × k); the
+                    // source span is columns 2 ox + lo - 1 .. 2 ox + hi - 1 of image row iy - 1
+                    // of image `b`, all inside `x` (checked by `im2col`).
+                    unsafe {
+                        let d = dst.add(ky * 3 * cin);
+                        if iy < 1 || iy > g.h {
+                            std::ptr::write_bytes(d, 0, 3 * cin);
+                            continue;
+                        }
+                        let s = xp.add(((b * g.h + iy - 1) * g.w + 2 * ox + lo - 1) * cin);
+                        if lo == 0 && hi == 3 {
+                            std::ptr::copy_nonoverlapping(s, d, 3 * cin);
+                        } else {
+                            std::ptr::write_bytes(d, 0, 3 * cin);
+                            std::ptr::copy_nonoverlapping(s, d.add(lo * cin), (hi - lo) * cin);
                         }
                     }
                 }
@@ -202,9 +211,9 @@ unsafe fn im2col_body<const C: usize>(
 /// (`[nb, H, W, Cin]`, local image indices).
 fn col2im(cols: &[f32], g: &Geom, nb: usize, dx: &mut [f32]) {
     match g.cin {
-        4 => col2im_body(cols, g, nb, dx, 4, add_c::<4>),
-        16 => col2im_body(cols, g, nb, dx, 16, add_c::<16>),
-        32 => col2im_body(cols, g, nb, dx, 32, add_c::<32>),
+        4 => col2im_body(cols, g, nb, dx, 4, add_c::<12>),
+        16 => col2im_body(cols, g, nb, dx, 16, add_c::<48>),
+        32 => col2im_body(cols, g, nb, dx, 32, add_c::<96>),
         c => col2im_body(cols, g, nb, dx, c, |d, s| {
             for (d, v) in d.iter_mut().zip(s) {
                 *d += v;
@@ -213,12 +222,20 @@ fn col2im(cols: &[f32], g: &Geom, nb: usize, dx: &mut [f32]) {
     }
 }
 
+/// `d += s` over one kernel row's taps; `N` is three taps (`3 · cin`), the length of all but
+/// the edge rows.
 #[inline(always)]
-fn add_c<const C: usize>(d: &mut [f32], s: &[f32]) {
-    let d: &mut [f32; C] = d.try_into().expect("C channels");
-    let s: &[f32; C] = s.try_into().expect("C channels");
-    for i in 0..C {
-        d[i] += s[i];
+fn add_c<const N: usize>(d: &mut [f32], s: &[f32]) {
+    if d.len() == N {
+        let d: &mut [f32; N] = d.try_into().expect("3 taps");
+        let s: &[f32; N] = s.try_into().expect("3 taps");
+        for i in 0..N {
+            d[i] += s[i];
+        }
+    } else {
+        for (d, v) in d.iter_mut().zip(s) {
+            *d += v;
+        }
     }
 }
 
@@ -237,22 +254,18 @@ fn col2im_body(
         for oy in 0..g.ho {
             for ox in 0..g.wo {
                 let src = &cols[row * k..(row + 1) * k];
+                // As in `im2col_body`: the taps of one kernel row are consecutive in `dx`.
+                let lo = usize::from(ox == 0);
+                let hi = 3.min(g.w + 1 - 2 * ox);
                 for ky in 0..3 {
                     let iy = 2 * oy + ky;
                     if iy < 1 || iy > g.h {
                         continue;
                     }
-                    for kx in 0..3 {
-                        let ix = 2 * ox + kx;
-                        if ix < 1 || ix > g.w {
-                            continue;
-                        }
-                        let o = ((b * g.h + iy - 1) * g.w + ix - 1) * cin;
-                        add(
-                            &mut dx[o..o + cin],
-                            &src[(ky * 3 + kx) * cin..(ky * 3 + kx + 1) * cin],
-                        );
-                    }
+                    let o = ((b * g.h + iy - 1) * g.w + 2 * ox + lo - 1) * cin;
+                    let s = (ky * 3 + lo) * cin;
+                    let n = (hi - lo) * cin;
+                    add(&mut dx[o..o + n], &src[s..s + n]);
                 }
                 row += 1;
             }
