@@ -173,34 +173,30 @@ class GpucurVectorEnv(VectorEnv):
         return infos
 
     def _add_finished(self, infos: dict[str, Any], done: np.ndarray) -> None:
-        """Episode statistics and final observations of the envs whose episode ended."""
+        """Final observations and the finished episodes' statistics (``final_obs``,
+        ``final_info``, each with its ``_`` mask, as gymnasium's SAME_STEP envs do). The key
+        ``episode`` is left to ``gymnasium.wrappers.vector.RecordEpisodeStatistics``."""
         fin = _columns(self._raw.take_finished())
         if not done.any() and len(fin["env"]) == 0:
             return
         n, idx = self.num_envs, fin["env"].astype(np.intp)
         mask = np.zeros(n, dtype=bool)
         mask[idx] = True
-        episode = {
-            "r": np.zeros(n, np.float32),
-            "l": np.zeros(n, np.int32),
+        final = {
+            "episode_return": np.zeros(n, np.float32),
+            "episode_length": np.zeros(n, np.int32),
             "success": np.zeros(n, bool),
         }
-        episode["r"][idx] = fin["return"]
-        episode["l"][idx] = fin["length"]
-        episode["success"][idx] = (fin["flags"] & _FLAG_SUCCESS) != 0
-        if self.kind == "maze":
-            episode["visited_rooms"] = np.zeros(n, np.int32)
-            episode["visited_rooms"][idx] = fin["metric"]
-        else:
-            episode["distance"] = np.zeros(n, np.int32)
-            episode["distance"][idx] = fin["metric"]
+        final["episode_return"][idx] = fin["return"]
+        final["episode_length"][idx] = fin["length"]
+        final["success"][idx] = (fin["flags"] & _FLAG_SUCCESS) != 0
+        metric = "visited_rooms" if self.kind == "maze" else "distance"
+        final[metric] = np.zeros(n, np.int32)
+        final[metric][idx] = fin["metric"]
+        final.update({f"_{k}": mask for k in list(final)})
         final_obs = np.full(n, None, dtype=object)
         for e in np.flatnonzero(done):
-            final_obs[e] = np.frombuffer(self._raw.final_observation(int(e)), np.uint8).reshape(
-                OBS_SHAPE
-            )
-        infos["episode"], infos["_episode"] = episode, mask
+            raw = self._raw.final_observation(int(e))
+            final_obs[e] = np.frombuffer(raw, np.uint8).reshape(OBS_SHAPE)
         infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
-        infos["final_info"] = {k: v for k, v in episode.items()}
-        infos["final_info"].update({f"_{k}": mask for k in episode})
-        infos["_final_info"] = mask.copy()
+        infos["final_info"], infos["_final_info"] = final, mask

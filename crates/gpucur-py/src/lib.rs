@@ -112,25 +112,8 @@ impl RawEnv {
         action_repeat: Option<u32>,
         backend: &str,
     ) -> PyResult<Self> {
-        let kind = match env {
-            "maze" => EnvKind::Maze,
-            "platformer" => EnvKind::Platformer,
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "env must be 'maze' or 'platformer', not {other:?}"
-                )));
-            }
-        };
-        let cfg = EnvConfig {
-            kind,
-            task,
-            map,
-            level,
-            noise,
-            no_reward,
-            action_repeat,
-            ..EnvConfig::default()
-        };
+        let cfg = config(env, task, map, level, noise, no_reward, action_repeat)?;
+        let kind = cfg.kind;
         let backend = py.detach(|| backend_of(backend))?;
         let game = py
             .detach(|| -> gpucur::Result<Game> {
@@ -226,6 +209,13 @@ impl RawEnv {
         ))
     }
 
+    /// The current observation batch, copied once (what `step` returns; for the bench, which
+    /// times this copy on its own).
+    fn observations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyByteArray>> {
+        let mut g = self.lock()?;
+        self.obs(py, &mut g)
+    }
+
     /// Per-env fields of the current state, as columns.
     fn infos<'py>(&self, py: Python<'py>) -> PyResult<Vec<Column<'py>>> {
         let mut g = self.lock()?;
@@ -295,6 +285,80 @@ impl RawEnv {
     }
 }
 
+fn config(
+    env: &str,
+    task: String,
+    map: String,
+    level: String,
+    noise: bool,
+    no_reward: bool,
+    action_repeat: Option<u32>,
+) -> PyResult<EnvConfig> {
+    let kind = match env {
+        "maze" => EnvKind::Maze,
+        "platformer" => EnvKind::Platformer,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "env must be 'maze' or 'platformer', not {other:?}"
+            )));
+        }
+    };
+    Ok(EnvConfig {
+        kind,
+        task,
+        map,
+        level,
+        noise,
+        no_reward,
+        action_repeat,
+        ..EnvConfig::default()
+    })
+}
+
+/// The reference the tests hold the Python env to: `steps` steps of `make_env` (the path the
+/// CLI uses) driven from Rust with `actions` (`steps * num_envs` little-endian `u32`s),
+/// returning the concatenated bytes of the reset observation, then per step the observation,
+/// rewards, terminated and truncated flags.
+#[pyfunction]
+#[pyo3(signature = (env, num_envs, task, map, level, noise, no_reward, action_repeat, backend, seed, actions))]
+#[allow(clippy::too_many_arguments)]
+fn reference_rollout<'py>(
+    py: Python<'py>,
+    env: &str,
+    num_envs: usize,
+    task: String,
+    map: String,
+    level: String,
+    noise: bool,
+    no_reward: bool,
+    action_repeat: Option<u32>,
+    backend: &str,
+    seed: u32,
+    actions: &[u8],
+) -> PyResult<Bound<'py, PyBytes>> {
+    let cfg = config(env, task, map, level, noise, no_reward, action_repeat)?;
+    if actions.len() % (4 * num_envs.max(1)) != 0 {
+        return Err(PyValueError::new_err("actions must be whole steps of num_envs u32s"));
+    }
+    let acts: Vec<u32> = bytemuck::pod_collect_to_vec(actions);
+    let out = py.detach(|| -> PyResult<Vec<u8>> {
+        let backend = backend_of(backend)?;
+        let mut e = gpucur::env::make_env(&cfg, &backend, num_envs).map_err(err)?;
+        e.reset(seed).map_err(err)?;
+        let mut out = e.observations().map_err(err)?.into_owned();
+        for a in acts.chunks(num_envs) {
+            e.step(a).map_err(err)?;
+            out.extend_from_slice(&e.observations().map_err(err)?);
+            let sv = e.step_view().map_err(err)?;
+            out.extend_from_slice(bytemuck::cast_slice(&sv.rewards));
+            out.extend_from_slice(bytemuck::cast_slice(&sv.terminated));
+            out.extend_from_slice(bytemuck::cast_slice(&sv.truncated));
+        }
+        Ok(out)
+    })?;
+    Ok(PyBytes::new(py, &out))
+}
+
 fn maze_columns<'py>(py: Python<'py>, infos: &[MazeInfo]) -> Vec<Column<'py>> {
     let col = |f: &dyn Fn(&MazeInfo) -> f64| infos.iter().map(f).collect::<Vec<f64>>();
     let ucol = |f: &dyn Fn(&MazeInfo) -> u32| infos.iter().map(f).collect::<Vec<u32>>();
@@ -308,7 +372,7 @@ fn maze_columns<'py>(py: Python<'py>, infos: &[MazeInfo]) -> Vec<Column<'py>> {
         ("episode_return", "<f4", bytes_of(py, &infos.iter().map(|i| i.episode_return).collect::<Vec<f32>>())),
         ("episode_length", "<u4", bytes_of(py, &ucol(&|i| i.length))),
         ("success", "<u4", bytes_of(py, &ucol(&|i| i.success as u32))),
-        ("episode", "<u4", bytes_of(py, &ucol(&|i| i.episode))),
+        ("episode_index", "<u4", bytes_of(py, &ucol(&|i| i.episode))),
     ]
 }
 
@@ -321,7 +385,7 @@ fn platformer_columns<'py>(py: Python<'py>, states: &[PlatState]) -> Vec<Column<
         ("distance", "<i4", bytes_of(py, &icol(&|s| s.max_x))),
         ("episode_return", "<f4", bytes_of(py, &states.iter().map(|s| s.ep_return).collect::<Vec<f32>>())),
         ("episode_length", "<u4", bytes_of(py, &ucol(&|s| s.length))),
-        ("episode", "<u4", bytes_of(py, &ucol(&|s| s.episode))),
+        ("episode_index", "<u4", bytes_of(py, &ucol(&|s| s.episode))),
     ]
 }
 
@@ -329,7 +393,7 @@ fn summary_columns<'py>(py: Python<'py>, done: &[EpisodeSummary]) -> Vec<Column<
     let ucol = |f: &dyn Fn(&EpisodeSummary) -> u32| done.iter().map(f).collect::<Vec<u32>>();
     vec![
         ("env", "<u4", bytes_of(py, &ucol(&|s| s.env))),
-        ("episode", "<u4", bytes_of(py, &ucol(&|s| s.episode))),
+        ("episode_index", "<u4", bytes_of(py, &ucol(&|s| s.episode))),
         ("return", "<f4", bytes_of(py, &done.iter().map(|s| s.episode_return).collect::<Vec<f32>>())),
         ("length", "<u4", bytes_of(py, &ucol(&|s| s.length))),
         ("flags", "<u4", bytes_of(py, &ucol(&|s| s.flags))),
@@ -339,10 +403,19 @@ fn summary_columns<'py>(py: Python<'py>, done: &[EpisodeSummary]) -> Vec<Column<
     ]
 }
 
+/// Threads the CPU twin steps a large batch with (one per core the process may use; the
+/// maze uses fewer for small batches).
+#[pyfunction]
+fn cpu_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
 #[pymodule]
 fn _gpucur(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<RawEnv>()?;
+    m.add_function(wrap_pyfunction!(reference_rollout, m)?)?;
     m.add("OBS_BYTES", OBS_BYTES)?;
+    m.add_function(wrap_pyfunction!(cpu_threads, m)?)?;
     m.add("VERSION", gpucur::VERSION)?;
     Ok(())
 }
