@@ -258,7 +258,11 @@ impl RawEnv {
 
     /// RGB picture of env `env` for people: (height, width, bytes). The maze's 160×120 view
     /// (grey, the frame the observation is downscaled from) or the platformer's 240×204 screen.
-    fn render<'py>(&self, py: Python<'py>, env: usize) -> PyResult<(u32, u32, Bound<'py, PyBytes>)> {
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        env: usize,
+    ) -> PyResult<(u32, u32, Bound<'py, PyBytes>)> {
         if env >= self.num_envs {
             return Err(PyIndexError::new_err(format!(
                 "env {env} is out of range ({} envs)",
@@ -270,7 +274,12 @@ impl RawEnv {
             Game::Maze(m) => {
                 let s = m.states().map_err(err)?[env];
                 let p = *m.params();
-                let grey = maze::cpu::full_frame(maze::cpu::World::new(m.world(), &p), s.x, s.y, s.heading);
+                let grey = maze::cpu::full_frame(
+                    maze::cpu::World::new(m.world(), &p),
+                    s.x,
+                    s.y,
+                    s.heading,
+                );
                 let rgb: Vec<u8> = grey.iter().flat_map(|&v| [v, v, v]).collect();
                 (maze::tables::SRC_H, maze::tables::SRC_W, rgb)
             }
@@ -338,7 +347,9 @@ fn reference_rollout<'py>(
 ) -> PyResult<Bound<'py, PyBytes>> {
     let cfg = config(env, task, map, level, noise, no_reward, action_repeat)?;
     if actions.len() % (4 * num_envs.max(1)) != 0 {
-        return Err(PyValueError::new_err("actions must be whole steps of num_envs u32s"));
+        return Err(PyValueError::new_err(
+            "actions must be whole steps of num_envs u32s",
+        ));
     }
     let acts: Vec<u32> = bytemuck::pod_collect_to_vec(actions);
     let out = py.detach(|| -> PyResult<Vec<u8>> {
@@ -368,8 +379,19 @@ fn maze_columns<'py>(py: Python<'py>, infos: &[MazeInfo]) -> Vec<Column<'py>> {
         ("heading", "<f8", bytes_of(py, &col(&|i| i.heading_deg))),
         ("room", "<u4", bytes_of(py, &ucol(&|i| i.area))),
         ("visited", "<u4", bytes_of(py, &ucol(&|i| i.visited))),
-        ("visited_rooms", "<u4", bytes_of(py, &ucol(&|i| i.visited.count_ones()))),
-        ("episode_return", "<f4", bytes_of(py, &infos.iter().map(|i| i.episode_return).collect::<Vec<f32>>())),
+        (
+            "visited_rooms",
+            "<u4",
+            bytes_of(py, &ucol(&|i| i.visited.count_ones())),
+        ),
+        (
+            "episode_return",
+            "<f4",
+            bytes_of(
+                py,
+                &infos.iter().map(|i| i.episode_return).collect::<Vec<f32>>(),
+            ),
+        ),
         ("episode_length", "<u4", bytes_of(py, &ucol(&|i| i.length))),
         ("success", "<u4", bytes_of(py, &ucol(&|i| i.success as u32))),
         ("episode_index", "<u4", bytes_of(py, &ucol(&|i| i.episode))),
@@ -383,7 +405,14 @@ fn platformer_columns<'py>(py: Python<'py>, states: &[PlatState]) -> Vec<Column<
         ("x", "<i4", bytes_of(py, &icol(&|s| s.x_px()))),
         ("y", "<i4", bytes_of(py, &icol(&|s| s.y_px()))),
         ("distance", "<i4", bytes_of(py, &icol(&|s| s.max_x))),
-        ("episode_return", "<f4", bytes_of(py, &states.iter().map(|s| s.ep_return).collect::<Vec<f32>>())),
+        (
+            "episode_return",
+            "<f4",
+            bytes_of(
+                py,
+                &states.iter().map(|s| s.ep_return).collect::<Vec<f32>>(),
+            ),
+        ),
         ("episode_length", "<u4", bytes_of(py, &ucol(&|s| s.length))),
         ("episode_index", "<u4", bytes_of(py, &ucol(&|s| s.episode))),
     ]
@@ -394,11 +423,22 @@ fn summary_columns<'py>(py: Python<'py>, done: &[EpisodeSummary]) -> Vec<Column<
     vec![
         ("env", "<u4", bytes_of(py, &ucol(&|s| s.env))),
         ("episode_index", "<u4", bytes_of(py, &ucol(&|s| s.episode))),
-        ("return", "<f4", bytes_of(py, &done.iter().map(|s| s.episode_return).collect::<Vec<f32>>())),
+        (
+            "return",
+            "<f4",
+            bytes_of(
+                py,
+                &done.iter().map(|s| s.episode_return).collect::<Vec<f32>>(),
+            ),
+        ),
         ("length", "<u4", bytes_of(py, &ucol(&|s| s.length))),
         ("flags", "<u4", bytes_of(py, &ucol(&|s| s.flags))),
         ("visited", "<u4", bytes_of(py, &ucol(&|s| s.visited))),
-        ("metric", "<i4", bytes_of(py, &done.iter().map(|s| s.metric).collect::<Vec<i32>>())),
+        (
+            "metric",
+            "<i4",
+            bytes_of(py, &done.iter().map(|s| s.metric).collect::<Vec<i32>>()),
+        ),
         ("cause", "<u4", bytes_of(py, &ucol(&|s| s.cause))),
     ]
 }
