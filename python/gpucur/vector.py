@@ -167,9 +167,13 @@ class GpucurVectorEnv(VectorEnv):
         return np.frombuffer(raw, dtype=np.uint8).reshape((self.num_envs,) + OBS_SHAPE)
 
     def _infos(self) -> dict[str, Any]:
+        """Every env's current fields, each with the all-true ``_`` mask gymnasium's vector
+        wrappers expect (``DictInfoToList`` of gymnasium 1.1 requires it)."""
         infos = _columns(self._raw.infos())
         if "success" in infos:
             infos["success"] = infos["success"] != 0
+        every = np.ones(self.num_envs, dtype=bool)
+        infos.update({f"_{k}": every for k in list(infos)})
         return infos
 
     def _add_finished(self, infos: dict[str, Any], done: np.ndarray) -> None:
