@@ -115,7 +115,7 @@ impl RawEnv {
         let cfg = config(env, task, map, level, noise, no_reward, action_repeat)?;
         let kind = cfg.kind;
         let backend = py.detach(|| backend_of(backend))?;
-        let game = py
+        let mut game = py
             .detach(|| -> gpucur::Result<Game> {
                 Ok(match kind {
                     EnvKind::Maze => Game::Maze(Box::new(MazeEnv::new(&cfg, &backend, num_envs)?)),
@@ -126,7 +126,6 @@ impl RawEnv {
                 })
             })
             .map_err(err)?;
-        let mut game = game;
         let spec = game.env().spec().clone();
         Ok(RawEnv {
             game: Mutex::new(game),
