@@ -2,8 +2,10 @@
 //! processes, `--jobs` at a time with the CPU threads split between them, then summarise.
 //!
 //! A child's stdout and stderr go to `{run}/{train,resume,eval}.log`; an evaluation's JSON line
-//! becomes `{run}/eval.json`. Ctrl-C reaches the children too: a training child checkpoints and
-//! stops, and the experiment stops after it; running it again resumes.
+//! becomes `{run}/eval.json`. The children run in their own process group; a Ctrl-C, SIGINT or
+//! SIGTERM to the experiment (to its pid alone, as a scheduler sends it) is passed on to them as
+//! one SIGTERM: a training child checkpoints and stops, and the experiment stops after it;
+//! running it again resumes.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
