@@ -254,12 +254,32 @@ pub fn show_value(v: Option<&Value>) -> String {
         Some(Value::Number(n)) if n.is_f64() => {
             let f = n.as_f64().unwrap_or(f64::NAN);
             let narrow = f as f32;
-            if f64::from(narrow) == f {
+            // Within a few f64 ulps, not equal: serde_json's default float parsing is not
+            // always correctly rounded (0.03f32 came back one ulp off and showed in full).
+            if (f64::from(narrow) - f).abs() <= f.abs() * 1e-15 {
                 narrow.to_string()
             } else {
                 f.to_string()
             }
         }
         Some(other) => other.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod show_value_tests {
+    use super::show_value;
+
+    #[test]
+    fn widened_f32s_show_short_even_when_parsed_an_ulp_off() {
+        for (json, want) in [
+            ("0.029999999329447743", "0.03"),
+            ("0.10000000149011612", "0.1"),
+            ("2.0", "2"),
+            ("0.123456789012", "0.123456789012"),
+        ] {
+            let v: serde_json::Value = serde_json::from_str(json).unwrap();
+            assert_eq!(show_value(Some(&v)), want, "{json}");
+        }
     }
 }
