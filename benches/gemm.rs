@@ -14,7 +14,9 @@ fn main() {
     }
     let mut seed = 1u64;
     let mut rnd = move || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5
     };
     // (name, m, n, k, lhs row-major, rhs row-major)
@@ -36,9 +38,25 @@ fn main() {
         let mut out = vec![0f32; m * n];
         let crate_gemm = |out: &mut [f32]| unsafe {
             gemm::gemm(
-                m, n, k, out.as_mut_ptr(), 1, n as isize, false, lhs.as_ptr(), lcs as isize,
-                lrs as isize, rhs.as_ptr(), rcs as isize, rrs as isize, 0.0, 1.0, false, false,
-                false, gemm::Parallelism::None,
+                m,
+                n,
+                k,
+                out.as_mut_ptr(),
+                1,
+                n as isize,
+                false,
+                lhs.as_ptr(),
+                lcs as isize,
+                lrs as isize,
+                rhs.as_ptr(),
+                rcs as isize,
+                rrs as isize,
+                0.0,
+                1.0,
+                false,
+                false,
+                false,
+                gemm::Parallelism::None,
             )
         };
         let avx512 = |out: &mut [f32]| unsafe {

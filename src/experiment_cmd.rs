@@ -8,8 +8,8 @@
 //! running it again resumes.
 
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
 use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Condvar, Mutex};
@@ -336,7 +336,10 @@ fn run_one(r: &PlannedRun, threads: usize, stop: &AtomicBool) -> Result<()> {
 }
 
 /// Wait for `child`, sending it one SIGTERM if a stop is requested meanwhile.
-fn wait_passing_stop(child: std::process::Child, stop: &AtomicBool) -> Result<std::process::Output> {
+fn wait_passing_stop(
+    child: std::process::Child,
+    stop: &AtomicBool,
+) -> Result<std::process::Output> {
     let pid = child.id() as libc::pid_t;
     let done = AtomicBool::new(false);
     let out = std::thread::scope(|sc| {

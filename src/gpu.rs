@@ -80,9 +80,7 @@ impl Backend {
             return Ok((Backend::resolve(choice, allow_software)?, None));
         }
         let (backend, why) = match GpuContext::shared() {
-            Ok(ctx) if allow_software || !ctx.is_software() => {
-                (Backend::Wgpu(ctx), String::new())
-            }
+            Ok(ctx) if allow_software || !ctx.is_software() => (Backend::Wgpu(ctx), String::new()),
             Ok(ctx) => (
                 Backend::Cpu,
                 format!(

@@ -113,7 +113,9 @@ fn parse_checkpoint(bytes: &[u8], path: &Path) -> Result<Loaded> {
     let mut r = bytes;
     let mut take = |n: usize, what: &str| -> Result<&[u8]> {
         if r.len() < n {
-            return Err(bad(format!("learner checkpoint truncated while reading {what}")));
+            return Err(bad(format!(
+                "learner checkpoint truncated while reading {what}"
+            )));
         }
         let (a, b) = r.split_at(n);
         r = b;
@@ -121,7 +123,7 @@ fn parse_checkpoint(bytes: &[u8], path: &Path) -> Result<Loaded> {
     };
     if take(8, "the magic bytes")? != MAGIC {
         return Err(bad(
-            "not a gpucur learner checkpoint (bad magic bytes)".into(),
+            "not a gpucur learner checkpoint (bad magic bytes)".into()
         ));
     }
     let format = u32::from_le_bytes(take(4, "the format")?.try_into().expect("4 bytes"));
@@ -326,7 +328,12 @@ impl Learner {
     }
 
     /// [`Learner::load_parts`] from the bytes of a learner checkpoint; `path` names them.
-    pub fn load_parts_from_bytes(&mut self, bytes: &[u8], path: &Path, parts: &[Part]) -> Result<()> {
+    pub fn load_parts_from_bytes(
+        &mut self,
+        bytes: &[u8],
+        path: &Path,
+        parts: &[Part],
+    ) -> Result<()> {
         self.load_parts_from(parse_checkpoint(bytes, path)?, path, parts)
     }
 

@@ -86,7 +86,11 @@ pub unsafe fn gemm(
                 let rows = MR.min(m - i0);
                 // A full tile is read in place; a partial one is copied into a padded tile.
                 let (a, ars, acs) = if rows == MR {
-                    (unsafe { lhs.as_ptr().add(i0 * lhs_rs + p0 * lhs_cs) }, lhs_rs, lhs_cs)
+                    (
+                        unsafe { lhs.as_ptr().add(i0 * lhs_rs + p0 * lhs_cs) },
+                        lhs_rs,
+                        lhs_cs,
+                    )
                 } else if rowmajor {
                     for r in 0..MR {
                         let src = (i0 + r.min(rows - 1)) * lhs_rs + p0;
@@ -113,10 +117,18 @@ pub unsafe fn gemm(
                     let acc = p0 > 0;
                     unsafe {
                         match (w, rowmajor) {
-                            (16, true) => tile::<1, true>(kc, a, ars, acs, b, ldb, c, n, rows, cols, acc),
-                            (16, false) => tile::<1, false>(kc, a, ars, acs, b, ldb, c, n, rows, cols, acc),
-                            (_, true) => tile::<2, true>(kc, a, ars, acs, b, ldb, c, n, rows, cols, acc),
-                            (_, false) => tile::<2, false>(kc, a, ars, acs, b, ldb, c, n, rows, cols, acc),
+                            (16, true) => {
+                                tile::<1, true>(kc, a, ars, acs, b, ldb, c, n, rows, cols, acc)
+                            }
+                            (16, false) => {
+                                tile::<1, false>(kc, a, ars, acs, b, ldb, c, n, rows, cols, acc)
+                            }
+                            (_, true) => {
+                                tile::<2, true>(kc, a, ars, acs, b, ldb, c, n, rows, cols, acc)
+                            }
+                            (_, false) => {
+                                tile::<2, false>(kc, a, ars, acs, b, ldb, c, n, rows, cols, acc)
+                            }
                         }
                     }
                 }
@@ -162,7 +174,11 @@ unsafe fn tile<const NV: usize, const ROWMAJOR: bool>(
                 break;
             }
             let left = cols - c0;
-            let mask: __mmask16 = if left >= 16 { 0xffff } else { (1u16 << left) - 1 };
+            let mask: __mmask16 = if left >= 16 {
+                0xffff
+            } else {
+                (1u16 << left) - 1
+            };
             let dst = unsafe { c.add(r * ldc + c0) };
             let mut out = *acc;
             if accumulate {
@@ -186,10 +202,18 @@ mod tests {
         }
         let mut seed = 7u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5
         };
-        for &(m, n, k) in &[(24, 32, 288), (37, 45, 301), (13, 16, 7), (1, 1, 1), (12, 17, 600)] {
+        for &(m, n, k) in &[
+            (24, 32, 288),
+            (37, 45, 301),
+            (13, 16, 7),
+            (1, 1, 1),
+            (12, 17, 600),
+        ] {
             for lhs_row_major in [true, false] {
                 for rhs_row_major in [true, false] {
                     let lhs: Vec<f32> = (0..m * k).map(|_| rnd()).collect();
@@ -201,10 +225,16 @@ mod tests {
                     for i in 0..m {
                         for j in 0..n {
                             let want: f64 = (0..k)
-                                .map(|p| lhs[i * lrs + p * lcs] as f64 * rhs[p * rrs + j * rcs] as f64)
+                                .map(|p| {
+                                    lhs[i * lrs + p * lcs] as f64 * rhs[p * rrs + j * rcs] as f64
+                                })
                                 .sum();
                             let err = (got[i * n + j] as f64 - want).abs();
-                            assert!(err < 1e-5, "m{m} n{n} k{k} ({i},{j}): {} vs {want}", got[i * n + j]);
+                            assert!(
+                                err < 1e-5,
+                                "m{m} n{n} k{k} ({i},{j}): {} vs {want}",
+                                got[i * n + j]
+                            );
                         }
                     }
                 }

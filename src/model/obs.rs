@@ -77,7 +77,10 @@ pub fn unpack(packed: Tensor<2, Int>) -> Tensor<4> {
         // A word's four pixels are consecutive in one frame (42 · 42 is a multiple of 4).
         let plane_words = FRAME * FRAME / 4;
         let mut px = vec![0.0f32; b * OBS_BYTES];
-        for (env_words, out) in words.chunks_exact(OBS_WORDS).zip(px.chunks_exact_mut(OBS_BYTES)) {
+        for (env_words, out) in words
+            .chunks_exact(OBS_WORDS)
+            .zip(px.chunks_exact_mut(OBS_BYTES))
+        {
             for (c, frame) in env_words.chunks_exact(plane_words).enumerate() {
                 for (i, &w) in frame.iter().enumerate() {
                     for k in 0..4 {

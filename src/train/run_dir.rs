@@ -461,7 +461,10 @@ mod tests {
         let b = c.to_bytes();
         assert_eq!(Container::from_bytes(&b, Path::new("x")).unwrap(), c);
         let e = Container::from_bytes(&b[..b.len() - 1], Path::new("x.bin")).unwrap_err();
-        assert!(e.to_string().contains("x.bin: checkpoint is corrupt"), "{e}");
+        assert!(
+            e.to_string().contains("x.bin: checkpoint is corrupt"),
+            "{e}"
+        );
         let e = Container::from_bytes(&b[..10], Path::new("x.bin")).unwrap_err();
         assert!(
             e.to_string()
@@ -483,7 +486,10 @@ mod tests {
         assert_eq!(Container::from_bytes(&b, Path::new("old")).unwrap(), c);
         b.push(0);
         let e = Container::from_bytes(&b, Path::new("old")).unwrap_err();
-        assert!(e.to_string().contains("bytes after the last section"), "{e}");
+        assert!(
+            e.to_string().contains("bytes after the last section"),
+            "{e}"
+        );
     }
 
     #[test]

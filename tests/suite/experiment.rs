@@ -315,9 +315,31 @@ fn sigint_to_the_experiment_alone_checkpoints_its_training_child() {
     let o = out.to_str().unwrap();
     let mut child = Command::new(env!("CARGO_BIN_EXE_gpucur"))
         .args([
-            "experiment", "fig5-dense", "--arms", "icm", "--seeds", "1", "--steps", "100M",
-            "--backend", "cpu", "--jobs", "1", "--out", o, "--", "--envs", "2", "--rollout",
-            "16", "--channels", "4", "--ff-hidden", "16", "--icm-hidden", "16",
+            "experiment",
+            "fig5-dense",
+            "--arms",
+            "icm",
+            "--seeds",
+            "1",
+            "--steps",
+            "100M",
+            "--backend",
+            "cpu",
+            "--jobs",
+            "1",
+            "--out",
+            o,
+            "--",
+            "--envs",
+            "2",
+            "--rollout",
+            "16",
+            "--channels",
+            "4",
+            "--ff-hidden",
+            "16",
+            "--icm-hidden",
+            "16",
         ])
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
@@ -327,7 +349,10 @@ fn sigint_to_the_experiment_alone_checkpoints_its_training_child() {
     let t0 = std::time::Instant::now();
     // Wait until the child has finished a few updates.
     while std::fs::read_to_string(&metrics).map_or(0, |m| m.lines().count()) < 3 {
-        assert!(t0.elapsed().as_secs() < 120, "the training child never logged an update");
+        assert!(
+            t0.elapsed().as_secs() < 120,
+            "the training child never logged an update"
+        );
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
     // SAFETY: kill(2) with the pid of our own child process.
@@ -337,19 +362,27 @@ fn sigint_to_the_experiment_alone_checkpoints_its_training_child() {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
-        assert!(t1.elapsed().as_secs() < 30, "the experiment did not stop after SIGINT");
+        assert!(
+            t1.elapsed().as_secs() < 30,
+            "the experiment did not stop after SIGINT"
+        );
         std::thread::sleep(std::time::Duration::from_millis(50));
     };
     let mut err = String::new();
     std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
-    assert!(!status.success(), "an interrupted experiment exits non-zero");
+    assert!(
+        !status.success(),
+        "an interrupted experiment exits non-zero"
+    );
     assert!(err.contains("interrupted"), "{err}");
     let log = std::fs::read_to_string(out.join("icm__s0").join("train.log")).unwrap();
     assert!(
         log.contains("stopped by") && log.contains("at step"),
         "the child did not checkpoint:\n{log}"
     );
-    let ckpts = std::fs::read_dir(out.join("icm__s0").join("checkpoints")).unwrap().count();
+    let ckpts = std::fs::read_dir(out.join("icm__s0").join("checkpoints"))
+        .unwrap()
+        .count();
     assert!(ckpts >= 1, "no checkpoint written");
     std::fs::remove_dir_all(&out).ok();
 }

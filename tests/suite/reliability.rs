@@ -111,7 +111,10 @@ fn flipped_byte_anywhere_in_a_checkpoint_is_detected() {
     let out = gpucur_cmd(&["eval", "--backend", "cpu", "--episodes", "1"], &file);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
-    assert!(err.contains("checkpoint is corrupt") && err.contains("ckpt.bin"), "{err}");
+    assert!(
+        err.contains("checkpoint is corrupt") && err.contains("ckpt.bin"),
+        "{err}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -171,10 +174,7 @@ fn resume_falls_back_past_a_corrupt_newest_checkpoint_and_equals_uninterrupted()
     );
     assert_eq!(metrics_without_time(&da), metrics_without_time(&db));
     assert_eq!(metrics_without_time(&db).len(), 6);
-    assert_eq!(
-        a.learner.to_bytes().unwrap(),
-        b.learner.to_bytes().unwrap()
-    );
+    assert_eq!(a.learner.to_bytes().unwrap(), b.learner.to_bytes().unwrap());
     std::fs::remove_dir_all(&da).unwrap();
     std::fs::remove_dir_all(&db).unwrap();
 }
@@ -236,10 +236,16 @@ fn failed_checkpoint_write_stops_the_run_and_keeps_the_previous_one() {
         assert!(
             msg.contains("ckpt_000000003.bin")
                 && msg.contains("writing the checkpoint failed")
-                && msg.contains(&format!("the previous checkpoint {} is intact", last.display())),
+                && msg.contains(&format!(
+                    "the previous checkpoint {} is intact",
+                    last.display()
+                )),
             "{msg}"
         );
-        assert_eq!(t.progress.update, 3, "the run went on after the failed write");
+        assert_eq!(
+            t.progress.update, 3,
+            "the run went on after the failed write"
+        );
         assert_eq!(run_dir::list_checkpoints(&dir).unwrap(), before);
         assert_eq!(std::fs::read(&last).unwrap(), last_bytes);
         let c = Container::read(&last).unwrap();
@@ -308,7 +314,15 @@ fn sigint_stops_with_130_and_a_second_signal_exits_at_once() {
         let dir = tmp(&format!("sigint-{twice}"));
         // Updates of a few hundred ms, so that the second signal comes while one runs.
         let mut child = Command::new(env!("CARGO_BIN_EXE_gpucur"))
-            .args(["train", "--backend", "cpu", "--steps", "100000000", "--task", "dense"])
+            .args([
+                "train",
+                "--backend",
+                "cpu",
+                "--steps",
+                "100000000",
+                "--task",
+                "dense",
+            ])
             .args(["--envs", "32", "--rollout", "20", "--channels", "16"])
             .arg("--out")
             .arg(&dir)
@@ -333,7 +347,10 @@ fn sigint_stops_with_130_and_a_second_signal_exits_at_once() {
         std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
         if twice {
             assert_eq!(status.code(), Some(143), "{err}");
-            assert!(err.contains("second signal (SIGTERM): exiting at once"), "{err}");
+            assert!(
+                err.contains("second signal (SIGTERM): exiting at once"),
+                "{err}"
+            );
             assert!(!err.contains("stopped by"), "{err}");
         } else {
             assert_eq!(status.code(), Some(130), "{err}");
@@ -364,7 +381,11 @@ fn quiet(args: &[&str], extra: &[&std::ffi::OsStr]) -> Output {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "gpucur {args:?}:\n{err}");
-    assert_eq!(error_lines(&out), Vec::<String>::new(), "gpucur {args:?}:\n{err}");
+    assert_eq!(
+        error_lines(&out),
+        Vec::<String>::new(),
+        "gpucur {args:?}:\n{err}"
+    );
     out
 }
 
@@ -389,7 +410,10 @@ fn default_backend_is_quiet_without_a_display() {
     assert!(!err.contains("backend: auto"), "resume probed:\n{err}");
     let cfg = run_dir::read_run_config(&dir).unwrap();
     let recorded = cfg["backend"].as_str().unwrap();
-    assert!(err.contains(&format!("resuming {}", dir.display())), "{err}");
+    assert!(
+        err.contains(&format!("resuming {}", dir.display())),
+        "{err}"
+    );
     if recorded == "cpu" {
         assert!(err.contains("on cpu"), "{err}");
     }
