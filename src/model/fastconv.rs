@@ -361,43 +361,60 @@ unsafe fn matmul_into(
 }
 
 thread_local! {
-    /// Per-thread im2col scratch, kept between calls (it only grows).
-    static SCRATCH: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
+    /// Per-thread scratch (im2col rows, and a chunk of `dz`), kept between calls (it only grows).
+    static SCRATCH: std::cell::RefCell<(Vec<f32>, Vec<f32>)> =
+        const { std::cell::RefCell::new((Vec::new(), Vec::new())) };
 }
 
-/// Run `f` on this thread's scratch buffer of `len` elements (contents unspecified).
-fn with_scratch<R>(len: usize, f: impl FnOnce(&mut [f32]) -> R) -> R {
+/// Run `f` on this thread's two scratch buffers of `a` and `b` elements (contents unspecified).
+fn with_scratch<R>(a: usize, b: usize, f: impl FnOnce(&mut [f32], &mut [f32]) -> R) -> R {
     SCRATCH.with(|s| {
-        let mut v = s.borrow_mut();
-        if v.len() < len {
-            v.resize(len, 0.0);
+        let (va, vb) = &mut *s.borrow_mut();
+        if va.len() < a {
+            va.resize(a, 0.0);
         }
-        f(&mut v[..len])
+        if vb.len() < b {
+            vb.resize(b, 0.0);
+        }
+        f(&mut va[..a], &mut vb[..b])
     })
+}
+
+/// `n` uninitialised elements (for buffers that are written in full before they are read).
+fn uninit_vec(n: usize) -> Vec<std::mem::MaybeUninit<f32>> {
+    let mut v = Vec::with_capacity(n);
+    // SAFETY: MaybeUninit needs no initialisation.
+    unsafe { v.set_len(n) };
+    v
+}
+
+/// # Safety
+/// Every element of `v` must have been written.
+unsafe fn assume_init(v: Vec<std::mem::MaybeUninit<f32>>) -> Vec<f32> {
+    let mut v = std::mem::ManuallyDrop::new(v);
+    // SAFETY: the caller wrote every element; MaybeUninit<f32> and f32 have the same layout.
+    unsafe { Vec::from_raw_parts(v.as_mut_ptr().cast::<f32>(), v.len(), v.capacity()) }
 }
 
 /// A `Vec<f32>` of `n` elements whose every element `fill` writes exactly once, without
 /// zeroing it first. `fill` gets disjoint chunks of `chunk` elements (the last one shorter)
 /// with their index and must write all of each chunk through the given pointer.
 fn filled_vec(n: usize, chunk: usize, fill: impl Fn(usize, *mut f32, usize) + Sync) -> Vec<f32> {
-    let mut v: Vec<std::mem::MaybeUninit<f32>> = Vec::with_capacity(n);
-    // SAFETY: MaybeUninit needs no initialisation.
-    unsafe { v.set_len(n) };
+    let mut v = uninit_vec(n);
     v.par_chunks_mut(chunk.max(1))
         .enumerate()
         .for_each(|(i, c)| fill(i, c.as_mut_ptr().cast::<f32>(), c.len()));
-    let mut v = std::mem::ManuallyDrop::new(v);
-    // SAFETY: `fill` wrote every element; MaybeUninit<f32> and f32 have the same layout.
-    unsafe { Vec::from_raw_parts(v.as_mut_ptr().cast::<f32>(), v.len(), v.capacity()) }
+    // SAFETY: `fill` wrote every element.
+    unsafe { assume_init(v) }
 }
 
-/// `exp(z)` for `z <= 0` without a library call, so that the ELU loop vectorises:
-/// `exp(z) = 2^n · exp(r)` with `n = round(z / ln 2)` (by the 1.5 · 2²³ rounding trick),
-/// `r = z − n ln 2` (ln 2 in two parts, so `r` is exact) and `|r| <= ln 2 / 2`, `exp(r)` by
-/// its Taylor polynomial to degree 7 (truncation error below 6e-9 relative). Inputs below −87 return `2^-126` (ELU gives −1 there
-/// either way).
+/// `exp(z) = 2^n · (1 + r · q(r))` for `z <= 0`, returned as `(2^n, r · q(r))`, without a
+/// library call so that the ELU loop vectorises: `n = round(z / ln 2)` (by the 1.5 · 2²³
+/// rounding trick), `r = z − n ln 2` (ln 2 in two parts, so `r` is exact), `|r| <= ln 2 / 2`,
+/// and `1 + r · q(r)` is the Taylor polynomial of `exp(r)` to degree 7 (truncation error below
+/// 6e-9 relative). Inputs below −87 give `2^-126` (ELU gives −1 there either way).
 #[inline(always)]
-fn exp_nonpositive(z: f32) -> f32 {
+fn exp_parts(z: f32) -> (f32, f32) {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
     // ln 2 split so that n · LN2_HI is exact for |n| <= 126 (Cody and Waite).
     const LN2_HI: f32 = 0.693_359_4; // 355 / 512
@@ -417,22 +434,23 @@ fn exp_nonpositive(z: f32) -> f32 {
         .wrapping_sub(ROUND.to_bits())
         .wrapping_add(127)
         << 23;
-    f32::from_bits(two_n) * (1.0 + r * q)
+    (f32::from_bits(two_n), r * q)
 }
 
-/// `exp(z) − 1` for `z <= 0` (the negative branch of ELU), accurate near 0 where
-/// `exp(z) − 1` would cancel: there (`n = 0`) it is `r · q(r)` directly.
+/// `exp(z)` for `z <= 0` (see [`exp_parts`]).
+#[cfg(test)]
+fn exp_nonpositive(z: f32) -> f32 {
+    let (two_n, rq) = exp_parts(z);
+    two_n * (1.0 + rq)
+}
+
+/// `exp(z) − 1` for `z <= 0` (the negative branch of ELU), one polynomial:
+/// `2^n · r q(r) + (2^n − 1)`. Near 0 (`n = 0`) that is `r · q(r)` with no cancellation, and
+/// `2^n − 1` is exact for every `n` that does not round it to −1.
 #[inline(always)]
 fn expm1_nonpositive(z: f32) -> f32 {
-    const LOG2E: f32 = std::f32::consts::LOG2_E;
-    let small = z * LOG2E > -0.5; // n == 0: |z| < ln 2 / 2
-    let e = exp_nonpositive(z) - 1.0;
-    let r = z;
-    let q = 1.0
-        + r * (0.5
-            + r * (1.0 / 6.0
-                + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0))))));
-    if small { r * q } else { e }
+    let (two_n, rq) = exp_parts(z);
+    two_n * rq + (two_n - 1.0)
 }
 
 /// `y ← ELU(y + b)` over rows of `b.len()` values, 8 lanes wide where the CPU has AVX2
@@ -485,7 +503,7 @@ fn forward(x: &[f32], w: &[f32], bias: &[f32], g: &Geom) -> Vec<f32> {
         let b0 = c * ipc;
         let nb = len / per_image;
         let rows = nb * g.pix();
-        with_scratch(rows * g.k(), |cols| {
+        with_scratch(rows * g.k(), 0, |cols, _| {
             im2col(x, g, b0, nb, cols);
             // SAFETY: `yc` is this chunk's `rows × cout` elements, written in full here.
             unsafe { matmul_into(rows, g.cout, g.k(), yc, cols, g.k(), 1, w, g.cout, 1) };
@@ -497,85 +515,100 @@ fn forward(x: &[f32], w: &[f32], bias: &[f32], g: &Geom) -> Vec<f32> {
 }
 
 /// `dz = dy · ELU'(z)`, with `ELU'(z) = 1` where `y > 0`, else `y + 1` (= `exp(z)`).
-fn elu_grad(y: &[f32], dy: &[f32]) -> Vec<f32> {
-    const CHUNK: usize = 1 << 16;
-    filled_vec(y.len(), CHUNK, |c, d, len| {
-        let (y, g) = (
-            &y[c * CHUNK..c * CHUNK + len],
-            &dy[c * CHUNK..c * CHUNK + len],
-        );
-        for i in 0..len {
-            let v = if y[i] > 0.0 {
-                g[i]
-            } else {
-                g[i] * (y[i] + 1.0)
-            };
-            // SAFETY: `d` points at this chunk's `len` elements.
-            unsafe { d.add(i).write(v) };
-        }
-    })
+fn elu_grad(y: &[f32], dy: &[f32], dz: &mut [f32]) {
+    for ((d, &y), &g) in dz.iter_mut().zip(y).zip(dy) {
+        *d = if y > 0.0 { g } else { g * (y + 1.0) };
+    }
 }
 
-/// `dW = im2col(x)ᵀ · dz` and `db = Σ_rows dz`, partial sums per chunk added in chunk order.
-fn weight_grads(x: &[f32], dz: &[f32], g: &Geom) -> (Vec<f32>, Vec<f32>) {
+/// The weight and bias gradients, `dW = im2col(x)ᵀ · dz` and `db = Σ_rows dz`.
+type WeightGrads = (Vec<f32>, Vec<f32>);
+
+/// The layer's backward from `dy`, one pass per chunk of images: `dz` (into scratch), the
+/// chunk's partial `dW`/`db` when `want_w`, and its images of `dx = col2im(dz · Wᵀ)` when
+/// `want_x`. Partial weight gradients are added in chunk order, so the sums do not depend on
+/// the thread count or on scheduling; `dx` is zeroed chunk by chunk, on the thread that then
+/// adds into it.
+fn backward(
+    x: &[f32],
+    w: &[f32],
+    y: &[f32],
+    dy: &[f32],
+    g: &Geom,
+    want_w: bool,
+    want_x: bool,
+) -> (Option<WeightGrads>, Option<Vec<f32>>) {
     let ipc = g.images_per_chunk();
-    let chunks = g.b.div_ceil(ipc);
     let (k, cout) = (g.k(), g.cout);
-    let partials: Vec<(Vec<f32>, Vec<f32>)> = (0..chunks)
-        .into_par_iter()
-        .map(|c| {
-            let b0 = c * ipc;
-            let nb = ipc.min(g.b - b0);
-            let rows = nb * g.pix();
-            let dzc = &dz[b0 * g.pix() * cout..(b0 + nb) * g.pix() * cout];
-            let mut dw = vec![0.0f32; k * cout];
-            with_scratch(rows * k, |cols| {
+    let (img, per_out) = (g.h * g.w * g.cin, g.pix() * cout);
+    let chunk = |c: usize, dxc: Option<&mut [f32]>| -> Option<WeightGrads> {
+        let b0 = c * ipc;
+        let nb = ipc.min(g.b - b0);
+        let rows = nb * g.pix();
+        let span = b0 * per_out..(b0 + nb) * per_out;
+        with_scratch(rows * k, rows * cout, |cols, dz| {
+            elu_grad(&y[span.clone()], &dy[span], dz);
+            let partial = want_w.then(|| {
+                let mut dw = vec![0.0f32; k * cout];
                 im2col(x, g, b0, nb, cols);
                 // colsᵀ [k × rows]: element (i, r) is cols[r * k + i].
-                matmul(k, cout, rows, &mut dw, cols, 1, k, dzc, cout, 1);
-            });
-            let mut db = vec![0.0f32; cout];
-            for r in dzc.chunks_exact(cout) {
-                for (s, v) in db.iter_mut().zip(r) {
-                    *s += v;
+                matmul(k, cout, rows, &mut dw, cols, 1, k, dz, cout, 1);
+                let mut db = vec![0.0f32; cout];
+                for r in dz.chunks_exact(cout) {
+                    for (s, v) in db.iter_mut().zip(r) {
+                        *s += v;
+                    }
                 }
-            }
-            (dw, db)
-        })
-        .collect();
-    let mut dw = vec![0.0f32; k * cout];
-    let mut db = vec![0.0f32; cout];
-    for (pw, pb) in partials {
-        for (s, v) in dw.iter_mut().zip(&pw) {
-            *s += v;
-        }
-        for (s, v) in db.iter_mut().zip(&pb) {
-            *s += v;
-        }
-    }
-    (dw, db)
-}
-
-/// `dx = col2im(dz · Wᵀ)`.
-fn input_grad(dz: &[f32], w: &[f32], g: &Geom) -> Vec<f32> {
-    let ipc = g.images_per_chunk();
-    let (k, cout) = (g.k(), g.cout);
-    let img = g.h * g.w * g.cin;
-    let mut dx = vec![0.0f32; g.b * img];
-    dx.par_chunks_mut(ipc * img)
-        .enumerate()
-        .for_each(|(c, dxc)| {
-            let b0 = c * ipc;
-            let nb = dxc.len() / img;
-            let rows = nb * g.pix();
-            let dzc = &dz[b0 * g.pix() * cout..(b0 + nb) * g.pix() * cout];
-            with_scratch(rows * k, |dcols| {
-                // Wᵀ [cout × k]: element (c, i) is w[i * cout + c].
-                matmul(rows, k, cout, dcols, dzc, cout, 1, w, 1, cout);
-                col2im(dcols, g, nb, dxc);
+                (dw, db)
             });
-        });
-    dx
+            if let Some(dxc) = dxc {
+                // Wᵀ [cout × k]: element (c, i) is w[i * cout + c].
+                matmul(rows, k, cout, cols, dz, cout, 1, w, 1, cout);
+                col2im(cols, g, nb, dxc);
+            }
+            partial
+        })
+    };
+    let (partials, dx): (Vec<Option<WeightGrads>>, _) = if want_x {
+        let mut dx = uninit_vec(g.b * img);
+        let partials = dx
+            .par_chunks_mut(ipc * img)
+            .enumerate()
+            .map(|(c, d)| {
+                // SAFETY: zeroing initialises the chunk; MaybeUninit<f32> and f32 share layout.
+                let d = unsafe {
+                    std::ptr::write_bytes(d.as_mut_ptr(), 0, d.len());
+                    std::slice::from_raw_parts_mut(d.as_mut_ptr().cast::<f32>(), d.len())
+                };
+                chunk(c, Some(d))
+            })
+            .collect();
+        // SAFETY: every chunk was zeroed above.
+        (partials, Some(unsafe { assume_init(dx) }))
+    } else {
+        let chunks = g.b.div_ceil(ipc);
+        (
+            (0..chunks)
+                .into_par_iter()
+                .map(|c| chunk(c, None))
+                .collect(),
+            None,
+        )
+    };
+    let wg = want_w.then(|| {
+        let mut dw = vec![0.0f32; k * cout];
+        let mut db = vec![0.0f32; cout];
+        for (pw, pb) in partials.into_iter().flatten() {
+            for (s, v) in dw.iter_mut().zip(&pw) {
+                *s += v;
+            }
+            for (s, v) in db.iter_mut().zip(&pb) {
+                *s += v;
+            }
+        }
+        (dw, db)
+    });
+    (wg, dx)
 }
 
 impl ConvEluOps for Flex {
@@ -627,9 +660,17 @@ impl Backward<Flex, 3> for ConvEluBackward {
         let dy = contiguous(&grads.consume::<Flex>(&ops.node));
         let (x, w, y) = ops.state;
         let g = Geom::new(x.layout().shape(), w.layout().shape());
-        let dz = elu_grad(slice(&y), slice(&dy));
-        if node_w.is_some() || node_b.is_some() {
-            let (dw, db) = weight_grads(slice(&x), &dz, &g);
+        let want_w = node_w.is_some() || node_b.is_some();
+        let (wg, dx) = backward(
+            slice(&x),
+            slice(&w),
+            slice(&y),
+            slice(&dy),
+            &g,
+            want_w,
+            node_x.is_some(),
+        );
+        if let Some((dw, db)) = wg {
             if let Some(node) = node_w {
                 grads.register::<Flex>(node.id, flex_tensor(dw, vec![g.k(), g.cout]));
             }
@@ -637,8 +678,7 @@ impl Backward<Flex, 3> for ConvEluBackward {
                 grads.register::<Flex>(node.id, flex_tensor(db, vec![g.cout]));
             }
         }
-        if let Some(node) = node_x {
-            let dx = input_grad(&dz, slice(&w), &g);
+        if let (Some(node), Some(dx)) = (node_x, dx) {
             grads.register::<Flex>(node.id, flex_tensor(dx, vec![g.b, g.h, g.w, g.cin]));
         }
     }
