@@ -275,7 +275,7 @@ fn col2im_body(
 
 /// `dst[m × n] = lhs[m × k] · rhs[k × n]` with element strides given as (row, col).
 #[allow(clippy::too_many_arguments)]
-fn matmul(
+pub(super) fn matmul(
     m: usize,
     n: usize,
     k: usize,
@@ -414,7 +414,7 @@ fn filled_vec(n: usize, chunk: usize, fill: impl Fn(usize, *mut f32, usize) + Sy
 /// and `1 + r · q(r)` is the Taylor polynomial of `exp(r)` to degree 7 (truncation error below
 /// 6e-9 relative). Inputs below −87 give `2^-126` (ELU gives −1 there either way).
 #[inline(always)]
-fn exp_parts(z: f32) -> (f32, f32) {
+pub(super) fn exp_parts(z: f32) -> (f32, f32) {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
     // ln 2 split so that n · LN2_HI is exact for |n| <= 126 (Cody and Waite).
     const LN2_HI: f32 = 0.693_359_4; // 355 / 512
@@ -477,7 +477,8 @@ fn bias_elu_generic(y: &mut [f32], bias: &[f32]) {
         for (v, b) in r.iter_mut().zip(bias) {
             let z = *v + b;
             let e = expm1_nonpositive(z.min(0.0));
-            *v = if z > 0.0 { z } else { e };
+            // NaN stays NaN (`min` and the polynomial would turn it into a number).
+            *v = if z > 0.0 || z.is_nan() { z } else { e };
         }
     }
 }

@@ -13,6 +13,7 @@ use burn::tensor::Tensor;
 
 pub mod encoder;
 pub mod fastconv;
+pub mod fastlstm;
 #[cfg(target_arch = "x86_64")]
 pub mod gemm512;
 pub mod icm;

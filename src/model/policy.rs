@@ -10,6 +10,8 @@ use burn::tensor::activation::{sigmoid, tanh};
 use burn::tensor::{Device, Tensor};
 
 use super::encoder::Encoder;
+use super::fastconv::is_flex;
+use super::fastlstm::lstm_sequence;
 use super::init::Init;
 use super::{ModelConfig, elu};
 
@@ -208,7 +210,8 @@ impl ActorCritic {
     /// A whole rollout: observations `[S * N, 4, 42, 42]` (time-major: rows `t * N .. (t+1) * N`
     /// are step `t`), the state before step 0, and `starts` `[S, N]` (1.0 where the LSTM state
     /// is zeroed before step `t`). The frames are encoded in one batch and the LSTM input
-    /// projection is one matrix product; only `h W_h` runs step by step.
+    /// projection is one matrix product; only `h W_h` runs step by step (on Flex, inside
+    /// [`super::fastlstm`]'s fused recurrence).
     /// Returns outputs for all `S * N` rows and the state after the last step.
     pub fn sequence(
         &self,
@@ -226,6 +229,14 @@ impl ActorCritic {
                 let four_h = xw.dims()[1];
                 let xw = xw.reshape([s, n, four_h]);
                 let keep = starts.neg().add_scalar(1.0);
+                if let (true, Some(bh)) = (is_flex(&xw.device()), &lstm.hidden.bias) {
+                    let hd = four_h / 4;
+                    let out = lstm_sequence(xw, lstm.hidden.weight.val(), bh.val(), keep, h, c);
+                    let hidden = out.clone().narrow(0, 0, s).reshape([s * n, hd]);
+                    let h = out.clone().narrow(0, s - 1, 1).reshape([n, hd]);
+                    let c = out.narrow(0, s, 1).reshape([n, hd]);
+                    return (self.heads(hidden), PolicyState { lstm: Some((h, c)) });
+                }
                 let mut hs = Vec::with_capacity(s);
                 for t in 0..s {
                     let k = keep.clone().narrow(0, t, 1).reshape([n, 1]);

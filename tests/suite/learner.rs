@@ -1024,6 +1024,85 @@ fn fused_convolutions_match_burn(channels: usize) {
     close(&fast, &slow, 1e-4, 1e-6);
 }
 
+/// The fused CPU recurrence (`model::fastlstm`) against the same recurrence in burn's tensor
+/// ops: outputs and the gradients of all five inputs, with resets mid-sequence, env counts
+/// that split unevenly over threads, and a hidden size that is not a multiple of 16.
+#[test]
+fn fused_cpu_lstm_matches_burn_ops_forward_and_backward() {
+    use burn::tensor::activation::{sigmoid, tanh};
+    use gpucur::model::fastlstm::lstm_sequence;
+    let dev = flex();
+    for &(s, n, h) in &[(7, 5, 16), (3, 1, 20), (4, 16, 256)] {
+        let vals = |len: usize, salt: usize, scale: f32| -> Vec<f32> {
+            (0..len)
+                .map(|i| (((i * 7919 + salt * 104_729) % 1009) as f32 / 1009.0 - 0.5) * scale)
+                .collect()
+        };
+        let leaf = |v: Vec<f32>, shape: Vec<usize>| {
+            Tensor::<1>::from_data(TensorData::new(v, [shape.iter().product::<usize>()]), &dev)
+                .autodiff()
+                .require_grad()
+        };
+        // Fresh leaves per path: the two backward passes must not share a graph.
+        let run = |fused: bool| {
+            let xw = leaf(vals(s * n * 4 * h, 1, 4.0), vec![s, n, 4 * h]);
+            let wh = leaf(vals(h * 4 * h, 2, 0.6), vec![h, 4 * h]);
+            let bh = leaf(vals(4 * h, 3, 1.0), vec![4 * h]);
+            let h0 = leaf(vals(n * h, 4, 1.6), vec![n, h]);
+            let c0 = leaf(vals(n * h, 5, 3.0), vec![n, h]);
+            let keep: Vec<f32> = (0..s * n)
+                .map(|i| if i % 3 == 1 { 0.0 } else { 1.0 })
+                .collect();
+            let keep = Tensor::<2>::from_data(TensorData::new(keep, [s, n]), &dev).autodiff();
+            let proj = Tensor::<3>::from_data(
+                TensorData::new(vals((s + 1) * n * h, 6, 2.0), [s + 1, n, h]),
+                &dev,
+            )
+            .autodiff();
+            let x3 = xw.clone().reshape([s, n, 4 * h]);
+            let w2 = wh.clone().reshape([h, 4 * h]);
+            let (mut hc, mut cc) = (h0.clone().reshape([n, h]), c0.clone().reshape([n, h]));
+            let out = if fused {
+                lstm_sequence(x3, w2, bh.clone(), keep, hc, cc)
+            } else {
+                // The same recurrence, op by op.
+                let mut rows = Vec::new();
+                for t in 0..s {
+                    let k = keep.clone().narrow(0, t, 1).reshape([n, 1]);
+                    hc = hc * k.clone();
+                    cc = cc * k;
+                    let z = x3.clone().narrow(0, t, 1).reshape([n, 4 * h])
+                        + hc.clone().matmul(w2.clone())
+                        + bh.clone().reshape([1, 4 * h]);
+                    let g: Vec<Tensor<2>> = z.chunk(4, 1);
+                    cc = sigmoid(g[1].clone()) * cc + sigmoid(g[0].clone()) * tanh(g[2].clone());
+                    hc = sigmoid(g[3].clone()) * tanh(cc.clone());
+                    rows.push(hc.clone().reshape([1, n, h]));
+                }
+                rows.push(cc.reshape([1, n, h]));
+                Tensor::cat(rows, 0)
+            };
+            let grads = (out.clone() * proj).sum().backward();
+            let g: Vec<Vec<f32>> = [&xw, &wh, &bh, &h0, &c0]
+                .iter()
+                .map(|p| f32s(p.grad(&grads).expect("gradient")))
+                .collect();
+            (f32s(out.without_autodiff().reshape([(s + 1) * n * h])), g)
+        };
+        let (out_f, g_f) = run(true);
+        let (out_r, g_r) = run(false);
+        close(&out_f, &out_r, 1e-5, 1e-6);
+        for (name, (a, b)) in ["xw", "wh", "bh", "h0", "c0"]
+            .iter()
+            .zip(g_f.iter().zip(&g_r))
+        {
+            assert_eq!(a.len(), b.len(), "{name}");
+            let scale = b.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+            close(a, b, 1e-4, 1e-5 * scale.max(1.0));
+        }
+    }
+}
+
 #[test]
 fn a_non_finite_loss_is_an_error_and_leaves_the_weights_unchanged() {
     let dev = flex();
