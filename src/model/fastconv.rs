@@ -381,7 +381,7 @@ fn with_scratch<R>(a: usize, b: usize, f: impl FnOnce(&mut [f32], &mut [f32]) ->
 }
 
 /// `n` uninitialised elements (for buffers that are written in full before they are read).
-fn uninit_vec(n: usize) -> Vec<std::mem::MaybeUninit<f32>> {
+pub(super) fn uninit_vec(n: usize) -> Vec<std::mem::MaybeUninit<f32>> {
     let mut v = Vec::with_capacity(n);
     // SAFETY: MaybeUninit needs no initialisation.
     unsafe { v.set_len(n) };
@@ -390,7 +390,7 @@ fn uninit_vec(n: usize) -> Vec<std::mem::MaybeUninit<f32>> {
 
 /// # Safety
 /// Every element of `v` must have been written.
-unsafe fn assume_init(v: Vec<std::mem::MaybeUninit<f32>>) -> Vec<f32> {
+pub(super) unsafe fn assume_init(v: Vec<std::mem::MaybeUninit<f32>>) -> Vec<f32> {
     let mut v = std::mem::ManuallyDrop::new(v);
     // SAFETY: the caller wrote every element; MaybeUninit<f32> and f32 have the same layout.
     unsafe { Vec::from_raw_parts(v.as_mut_ptr().cast::<f32>(), v.len(), v.capacity()) }
@@ -515,10 +515,36 @@ fn forward(x: &[f32], w: &[f32], bias: &[f32], g: &Geom) -> Vec<f32> {
     })
 }
 
-/// `dz = dy · ELU'(z)`, with `ELU'(z) = 1` where `y > 0`, else `y + 1` (= `exp(z)`).
-fn elu_grad(y: &[f32], dy: &[f32], dz: &mut [f32]) {
+/// `dz = dy · ELU'(z)`, with `ELU'(z) = 1` where `y > 0`, else `y + 1` (= `exp(z)`); and
+/// `db += Σ_rows dz` over rows of `db.len()` values. AVX-512 where the CPU has it (the generic
+/// build targets SSE2).
+fn elu_grad_and_bias(y: &[f32], dy: &[f32], dz: &mut [f32], db: Option<&mut [f32]>) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU supports the features the function is compiled for.
+        unsafe { elu_grad_and_bias_avx512(y, dy, dz, db) };
+        return;
+    }
+    elu_grad_and_bias_body(y, dy, dz, db);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn elu_grad_and_bias_avx512(y: &[f32], dy: &[f32], dz: &mut [f32], db: Option<&mut [f32]>) {
+    elu_grad_and_bias_body(y, dy, dz, db);
+}
+
+#[inline(always)]
+fn elu_grad_and_bias_body(y: &[f32], dy: &[f32], dz: &mut [f32], db: Option<&mut [f32]>) {
     for ((d, &y), &g) in dz.iter_mut().zip(y).zip(dy) {
         *d = if y > 0.0 { g } else { g * (y + 1.0) };
+    }
+    if let Some(db) = db {
+        for r in dz.chunks_exact(db.len()) {
+            for (s, v) in db.iter_mut().zip(r) {
+                *s += v;
+            }
+        }
     }
 }
 
@@ -548,18 +574,14 @@ fn backward(
         let rows = nb * g.pix();
         let span = b0 * per_out..(b0 + nb) * per_out;
         with_scratch(rows * k, rows * cout, |cols, dz| {
-            elu_grad(&y[span.clone()], &dy[span], dz);
+            let mut db = vec![0.0f32; if want_w { cout } else { 0 }];
+            let db_sums = want_w.then_some(&mut db[..]);
+            elu_grad_and_bias(&y[span.clone()], &dy[span], dz, db_sums);
             let partial = want_w.then(|| {
                 let mut dw = vec![0.0f32; k * cout];
                 im2col(x, g, b0, nb, cols);
                 // colsᵀ [k × rows]: element (i, r) is cols[r * k + i].
                 matmul(k, cout, rows, &mut dw, cols, 1, k, dz, cout, 1);
-                let mut db = vec![0.0f32; cout];
-                for r in dz.chunks_exact(cout) {
-                    for (s, v) in db.iter_mut().zip(r) {
-                        *s += v;
-                    }
-                }
                 (dw, db)
             });
             if let Some(dxc) = dxc {

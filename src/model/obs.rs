@@ -3,6 +3,7 @@
 //! device buffer. The networks take `[B, 4, 42, 42]` floats in `[0, 1]` (pixel / 255).
 
 use burn::tensor::{DType, Device, Int, Tensor, TensorData};
+use rayon::prelude::*;
 
 use crate::env::{FRAME, OBS_BYTES, STACK};
 use crate::error::{Error, Result};
@@ -47,6 +48,17 @@ pub fn packed_from_words(words: &[u32], n: usize, device: &Device) -> Result<Ten
     ))
 }
 
+/// `byte as f32 / 255.0` for every byte (a table read instead of a division per pixel).
+const BYTE_TO_UNIT: [f32; 256] = {
+    let mut t = [0.0f32; 256];
+    let mut i = 0;
+    while i < 256 {
+        t[i] = i as f32 / 255.0;
+        i += 1;
+    }
+    t
+};
+
 /// Unpack `[B, OBS_WORDS]` words into `[B, 4, 42, 42]` floats in `[0, 1]`, on the tensor's own
 /// device: four shifts and masks and one division by 255 as tensor ops on a GPU; one pass over
 /// the words on the Flex (CPU) backend, where the tensor ops' stacking along the last axis
@@ -76,19 +88,25 @@ pub fn unpack(packed: Tensor<2, Int>) -> Tensor<4> {
         // fused CPU encoder wants NHWC, and a permuted view of NHWC memory needs no copy there.
         // A word's four pixels are consecutive in one frame (42 · 42 is a multiple of 4).
         let plane_words = FRAME * FRAME / 4;
-        let mut px = vec![0.0f32; b * OBS_BYTES];
-        for (env_words, out) in words
-            .chunks_exact(OBS_WORDS)
-            .zip(px.chunks_exact_mut(OBS_BYTES))
-        {
-            for (c, frame) in env_words.chunks_exact(plane_words).enumerate() {
-                for (i, &w) in frame.iter().enumerate() {
+        let mut px = super::fastconv::uninit_vec(b * OBS_BYTES);
+        // One env per task; each output group of 16 floats (4 pixels × 4 frames) is written
+        // whole, from the same word of each of the 4 frames.
+        px.par_chunks_mut(OBS_BYTES)
+            .zip(words.par_chunks_exact(OBS_WORDS))
+            .for_each(|(out, env_words)| {
+                for (i, o) in out.chunks_exact_mut(4 * STACK).enumerate() {
+                    let w: [u32; STACK] = std::array::from_fn(|c| env_words[c * plane_words + i]);
                     for k in 0..4 {
-                        out[(4 * i + k) * STACK + c] = ((w >> (8 * k)) & 255) as f32 / 255.0;
+                        for c in 0..STACK {
+                            o[k * STACK + c]
+                                .write(BYTE_TO_UNIT[((w[c] >> (8 * k)) & 255) as usize]);
+                        }
                     }
                 }
-            }
-        }
+            });
+        // SAFETY: the loop above wrote all 16 values of every group, and the groups tile `px`
+        // (OBS_BYTES = 42 · 42 · 4 is a multiple of 16).
+        let px = unsafe { super::fastconv::assume_init(px) };
         return Tensor::<4>::from_data(TensorData::new(px, [b, FRAME, FRAME, STACK]), &device)
             .permute([0, 3, 1, 2]);
     }
