@@ -473,8 +473,21 @@ fn bias_elu(y: &mut [f32], bias: &[f32]) {
 
 #[inline(always)]
 fn bias_elu_generic(y: &mut [f32], bias: &[f32]) {
-    for r in y.chunks_exact_mut(bias.len()) {
-        for (v, b) in r.iter_mut().zip(bias) {
+    // The encoder's widths get a row length fixed at compile time (whole vector registers).
+    match bias.len() {
+        16 => bias_elu_rows::<16>(y, bias),
+        32 => bias_elu_rows::<32>(y, bias),
+        _ => bias_elu_rows::<0>(y, bias),
+    }
+}
+
+/// [`bias_elu`] over rows of `C` values (`C = 0`: `bias.len()`, known at run time only).
+#[inline(always)]
+fn bias_elu_rows<const C: usize>(y: &mut [f32], bias: &[f32]) {
+    let c = if C > 0 { C } else { bias.len() };
+    let bias = &bias[..c];
+    for r in y.chunks_exact_mut(c) {
+        for (v, b) in r[..c].iter_mut().zip(bias) {
             let z = *v + b;
             let e = expm1_nonpositive(z.min(0.0));
             // NaN stays NaN (`min` and the polynomial would turn it into a number).
@@ -483,7 +496,6 @@ fn bias_elu_generic(y: &mut [f32], bias: &[f32]) {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn bias_elu_avx2(y: &mut [f32], bias: &[f32]) {
