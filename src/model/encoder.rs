@@ -73,17 +73,11 @@ impl Encoder {
     fn forward_fast(&self, x: Tensor<4>) -> Tensor<2> {
         let mut h = x.permute([0, 2, 3, 1]);
         for conv in &self.convs {
-            let [cout, cin, kh, kw] = conv.weight.dims();
-            let w = conv
-                .weight
-                .val()
-                .permute([2, 3, 1, 0])
-                .reshape([kh * kw * cin, cout]);
             let b = match &conv.bias {
                 Some(b) => b.val(),
-                None => Tensor::zeros([cout], &w.device()),
+                None => Tensor::zeros([conv.weight.dims()[0]], &h.device()),
             };
-            h = conv3x3s2_elu(h, w, b);
+            h = conv3x3s2_elu(h, conv.weight.val(), b);
         }
         let [b, hh, ww, c] = h.dims();
         h.permute([0, 3, 1, 2]).reshape([b, c * hh * ww])

@@ -13,10 +13,11 @@
 //! pool; weight-gradient partial sums are added in chunk order, so results do not depend on
 //! the thread count or on scheduling.
 //!
-//! Layout: activations are NHWC (`[B, H, W, C]`), weights `[9 · Cin, Cout]` with rows in
-//! `(ky, kx, cin)` order. [`crate::model::encoder::Encoder`] keeps its parameters in burn's
-//! `[Cout, Cin, 3, 3]` layout and permutes them for this path, so the two paths share weights
-//! and checkpoints; `tests/suite/learner.rs` checks that both give the same outputs and
+//! Layout: activations are NHWC (`[B, H, W, C]`). The weights come in burn's `[Cout, Cin, 3, 3]`
+//! layout, so the two paths share parameters and checkpoints; the operation copies them into
+//! the GEMM's `[9 · Cin, Cout]` (rows in `(ky, kx, cin)` order) itself and hands the weight
+//! gradient back in burn's layout (through burn's permute and reshape that copy was a strided
+//! element-by-element gather, 9% of an inference step at 16 envs); `tests/suite/learner.rs` checks that both give the same outputs and
 //! gradients. Other backends (wgpu) use burn's `conv2d`.
 
 use burn::backend::autodiff::Autodiff;
@@ -36,7 +37,8 @@ const CHUNK_ROWS: usize = 2048;
 /// The fused layer as a burn backend extension (Flex, and autodiff over Flex).
 #[backend_extension(Flex, Autodiff)]
 pub trait ConvEluOps: Backend {
-    /// `x [B, H, W, Cin]`, `w [9 Cin, Cout]`, `b [Cout]` → `ELU(conv(x) + b)` `[B, Ho, Wo, Cout]`.
+    /// `x [B, H, W, Cin]`, `w [Cout, Cin, 3, 3]`, `b [Cout]` → `ELU(conv(x) + b)`
+    /// `[B, Ho, Wo, Cout]`.
     fn conv3x3s2_elu(
         x: FloatTensor<Self>,
         w: FloatTensor<Self>,
@@ -49,8 +51,8 @@ pub fn is_flex(device: &Device) -> bool {
     device.clone().without_autodiff() == Device::flex()
 }
 
-/// The fused layer on tensors (`x` NHWC, `w [9 Cin, Cout]`, `b [Cout]`); Flex devices only.
-pub fn conv3x3s2_elu(x: Tensor<4>, w: Tensor<2>, b: Tensor<1>) -> Tensor<4> {
+/// The fused layer on tensors (`x` NHWC, `w [Cout, Cin, 3, 3]`, `b [Cout]`); Flex devices only.
+pub fn conv3x3s2_elu(x: Tensor<4>, w: Tensor<4>, b: Tensor<1>) -> Tensor<4> {
     Tensor::from_dispatch(<Dispatch as ConvEluOps>::conv3x3s2_elu(
         x.into_dispatch(),
         w.into_dispatch(),
@@ -74,12 +76,11 @@ impl Geom {
         let d = x.as_slice();
         let wd = w.as_slice();
         assert_eq!(d.len(), 4, "conv3x3s2_elu: x must be [B, H, W, C]");
-        assert_eq!(wd.len(), 2, "conv3x3s2_elu: w must be [9 Cin, Cout]");
-        assert_eq!(
-            wd[0],
-            9 * d[3],
-            "conv3x3s2_elu: w rows must be 9 × input channels"
+        assert!(
+            wd.len() == 4 && wd[2] == 3 && wd[3] == 3,
+            "conv3x3s2_elu: w must be [Cout, Cin, 3, 3]"
         );
+        assert_eq!(wd[1], d[3], "conv3x3s2_elu: w's Cin must be x's channels");
         Geom {
             b: d[0],
             h: d[1],
@@ -87,8 +88,34 @@ impl Geom {
             cin: d[3],
             ho: (d[1] - 1) / 2 + 1,
             wo: (d[2] - 1) / 2 + 1,
-            cout: wd[1],
+            cout: wd[0],
         }
+    }
+    /// Burn's `[Cout, Cin, 3, 3]` weights → the GEMM's `[9 Cin, Cout]`.
+    fn gemm_weights(&self, w: &[f32]) -> Vec<f32> {
+        let (cin, cout) = (self.cin, self.cout);
+        let mut out = vec![0.0f32; 9 * cin * cout];
+        for co in 0..cout {
+            for ci in 0..cin {
+                for t in 0..9 {
+                    out[(t * cin + ci) * cout + co] = w[(co * cin + ci) * 9 + t];
+                }
+            }
+        }
+        out
+    }
+    /// A `[9 Cin, Cout]` weight gradient → burn's `[Cout, Cin, 3, 3]`.
+    fn burn_weights(&self, dw: &[f32]) -> Vec<f32> {
+        let (cin, cout) = (self.cin, self.cout);
+        let mut out = vec![0.0f32; 9 * cin * cout];
+        for co in 0..cout {
+            for ci in 0..cin {
+                for t in 0..9 {
+                    out[(co * cin + ci) * 9 + t] = dw[(t * cin + ci) * cout + co];
+                }
+            }
+        }
+        out
     }
     fn k(&self) -> usize {
         9 * self.cin
@@ -650,7 +677,7 @@ impl ConvEluOps for Flex {
     fn conv3x3s2_elu(x: FlexTensor, w: FlexTensor, b: FlexTensor) -> FlexTensor {
         let (x, w, b) = (contiguous(&x), contiguous(&w), contiguous(&b));
         let g = Geom::new(x.layout().shape(), w.layout().shape());
-        let y = forward(slice(&x), slice(&w), slice(&b), &g);
+        let y = forward(slice(&x), &g.gemm_weights(slice(&w)), slice(&b), &g);
         flex_tensor(y, vec![g.b, g.ho, g.wo, g.cout])
     }
 }
@@ -687,18 +714,17 @@ mod tests {
 struct ConvEluBackward;
 
 impl Backward<Flex, 3> for ConvEluBackward {
-    /// Input, weights, output (contiguous Flex tensors).
-    type State = (FlexTensor, FlexTensor, FlexTensor);
+    /// Input and output (contiguous Flex tensors), the weights in the GEMM's layout, the shapes.
+    type State = (FlexTensor, FlexTensor, Vec<f32>, Geom);
 
     fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _: &mut Checkpointer) {
         let [node_x, node_w, node_b] = ops.parents;
         let dy = contiguous(&grads.consume::<Flex>(&ops.node));
-        let (x, w, y) = ops.state;
-        let g = Geom::new(x.layout().shape(), w.layout().shape());
+        let (x, y, w, g) = ops.state;
         let want_w = node_w.is_some() || node_b.is_some();
         let (wg, dx) = backward(
             slice(&x),
-            slice(&w),
+            &w,
             slice(&y),
             slice(&dy),
             &g,
@@ -707,7 +733,8 @@ impl Backward<Flex, 3> for ConvEluBackward {
         );
         if let Some((dw, db)) = wg {
             if let Some(node) = node_w {
-                grads.register::<Flex>(node.id, flex_tensor(dw, vec![g.k(), g.cout]));
+                let dw = g.burn_weights(&dw);
+                grads.register::<Flex>(node.id, flex_tensor(dw, vec![g.cout, g.cin, 3, 3]));
             }
             if let Some(node) = node_b {
                 grads.register::<Flex>(node.id, flex_tensor(db, vec![g.cout]));
@@ -733,12 +760,14 @@ impl<C: CheckpointStrategy> ConvEluOps for Autodiff<Flex, C> {
             OpsKind::Tracked(prep) => {
                 let xc = contiguous(x.primitive());
                 let wc = contiguous(w.primitive());
-                let y = <Flex as ConvEluOps>::conv3x3s2_elu(
-                    xc.clone(),
-                    wc.clone(),
-                    b.primitive().clone(),
+                let bc = contiguous(b.primitive());
+                let g = Geom::new(xc.layout().shape(), wc.layout().shape());
+                let wk = g.gemm_weights(slice(&wc));
+                let y = flex_tensor(
+                    forward(slice(&xc), &wk, slice(&bc), &g),
+                    vec![g.b, g.ho, g.wo, g.cout],
                 );
-                prep.finish((xc, wc, y.clone()), y)
+                prep.finish((xc, y.clone(), wk, g), y)
             }
             OpsKind::UnTracked(prep) => prep.finish(<Flex as ConvEluOps>::conv3x3s2_elu(
                 x.into_primitive(),
