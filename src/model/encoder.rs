@@ -5,7 +5,7 @@ use burn::module::Module;
 use burn::nn::conv::Conv2d;
 use burn::tensor::Tensor;
 
-use super::fastconv::{conv3x3s2_elu, is_flex};
+use super::fastconv::{conv3x3s2_elu, conv3x3s2_elu_flat, is_flex};
 use super::init::Init;
 use super::{ModelConfig, elu};
 use crate::env::STACK;
@@ -72,14 +72,14 @@ impl Encoder {
     /// the burn path.
     fn forward_fast(&self, x: Tensor<4>) -> Tensor<2> {
         let mut h = x.permute([0, 2, 3, 1]);
-        for conv in &self.convs {
-            let b = match &conv.bias {
-                Some(b) => b.val(),
-                None => Tensor::zeros([conv.weight.dims()[0]], &h.device()),
-            };
-            h = conv3x3s2_elu(h, conv.weight.val(), b);
+        let bias = |conv: &Conv2d, h: &Tensor<4>| match &conv.bias {
+            Some(b) => b.val(),
+            None => Tensor::zeros([conv.weight.dims()[0]], &h.device()),
+        };
+        let (last, inner) = self.convs.split_last().expect("four convolutions");
+        for conv in inner {
+            h = conv3x3s2_elu(h.clone(), conv.weight.val(), bias(conv, &h));
         }
-        let [b, hh, ww, c] = h.dims();
-        h.permute([0, 3, 1, 2]).reshape([b, c * hh * ww])
+        conv3x3s2_elu_flat(h.clone(), last.weight.val(), bias(last, &h))
     }
 }

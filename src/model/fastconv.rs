@@ -44,6 +44,15 @@ pub trait ConvEluOps: Backend {
         w: FloatTensor<Self>,
         b: FloatTensor<Self>,
     ) -> FloatTensor<Self>;
+
+    /// The same layer with its output flattened per image in `(c, y, x)` order,
+    /// `[B, Cout · Ho · Wo]` (the encoder's last layer: the features in the burn path's order,
+    /// without a separate permute and copy).
+    fn conv3x3s2_elu_flat(
+        x: FloatTensor<Self>,
+        w: FloatTensor<Self>,
+        b: FloatTensor<Self>,
+    ) -> FloatTensor<Self>;
 }
 
 /// True when `device` runs on the Flex backend (with or without autodiff).
@@ -58,6 +67,28 @@ pub fn conv3x3s2_elu(x: Tensor<4>, w: Tensor<4>, b: Tensor<1>) -> Tensor<4> {
         w.into_dispatch(),
         b.into_dispatch(),
     ))
+}
+
+/// [`conv3x3s2_elu`] with the output flattened per image in `(c, y, x)` order, `[B, Cout·Ho·Wo]`.
+pub fn conv3x3s2_elu_flat(x: Tensor<4>, w: Tensor<4>, b: Tensor<1>) -> Tensor<2> {
+    Tensor::from_dispatch(<Dispatch as ConvEluOps>::conv3x3s2_elu_flat(
+        x.into_dispatch(),
+        w.into_dispatch(),
+        b.into_dispatch(),
+    ))
+}
+
+/// Per image, `[P, C]` → `[C, P]` (`P` = pixels): NHWC ↔ the flattened `(c, y, x)` order.
+fn transpose_images(v: &[f32], p: usize, c: usize) -> Vec<f32> {
+    let mut out = vec![0.0f32; v.len()];
+    for (src, dst) in v.chunks_exact(p * c).zip(out.chunks_exact_mut(p * c)) {
+        for i in 0..p {
+            for j in 0..c {
+                dst[j * p + i] = src[i * c + j];
+            }
+        }
+    }
+    out
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -129,10 +160,14 @@ impl Geom {
     }
 }
 
+/// `t` itself when its elements are one contiguous window of its buffer (a batch slice of the
+/// rollout's frames is: copying it cost 3% of an update), else a contiguous copy.
 fn contiguous(t: &FlexTensor) -> FlexTensor {
-    let t = t.to_contiguous();
     assert_eq!(t.dtype(), DType::F32, "conv3x3s2_elu works on f32 tensors");
-    t
+    if t.as_slice::<f32>().is_some() {
+        return t.clone();
+    }
+    t.to_contiguous()
 }
 
 fn slice(t: &FlexTensor) -> &[f32] {
@@ -680,6 +715,14 @@ impl ConvEluOps for Flex {
         let y = forward(slice(&x), &g.gemm_weights(slice(&w)), slice(&b), &g);
         flex_tensor(y, vec![g.b, g.ho, g.wo, g.cout])
     }
+
+    fn conv3x3s2_elu_flat(x: FlexTensor, w: FlexTensor, b: FlexTensor) -> FlexTensor {
+        let (x, w, b) = (contiguous(&x), contiguous(&w), contiguous(&b));
+        let g = Geom::new(x.layout().shape(), w.layout().shape());
+        let y = forward(slice(&x), &g.gemm_weights(slice(&w)), slice(&b), &g);
+        let flat = transpose_images(&y, g.pix(), g.cout);
+        flex_tensor(flat, vec![g.b, g.cout * g.pix()])
+    }
 }
 
 #[cfg(test)]
@@ -710,8 +753,11 @@ mod tests {
     }
 }
 
+/// `flat`: the output was flattened in `(c, y, x)` order ([`conv3x3s2_elu_flat`]).
 #[derive(Debug)]
-struct ConvEluBackward;
+struct ConvEluBackward {
+    flat: bool,
+}
 
 impl Backward<Flex, 3> for ConvEluBackward {
     /// Input and output (contiguous Flex tensors), the weights in the GEMM's layout, the shapes.
@@ -721,16 +767,16 @@ impl Backward<Flex, 3> for ConvEluBackward {
         let [node_x, node_w, node_b] = ops.parents;
         let dy = contiguous(&grads.consume::<Flex>(&ops.node));
         let (x, y, w, g) = ops.state;
+        // The flattened output's gradient back in NHWC (`[C, P]` → `[P, C]` per image).
+        let dy_nhwc;
+        let dy = if self.flat {
+            dy_nhwc = transpose_images(slice(&dy), g.cout, g.pix());
+            &dy_nhwc[..]
+        } else {
+            slice(&dy)
+        };
         let want_w = node_w.is_some() || node_b.is_some();
-        let (wg, dx) = backward(
-            slice(&x),
-            &w,
-            slice(&y),
-            slice(&dy),
-            &g,
-            want_w,
-            node_x.is_some(),
-        );
+        let (wg, dx) = backward(slice(&x), &w, slice(&y), dy, &g, want_w, node_x.is_some());
         if let Some((dw, db)) = wg {
             if let Some(node) = node_w {
                 let dw = g.burn_weights(&dw);
@@ -752,28 +798,56 @@ impl<C: CheckpointStrategy> ConvEluOps for Autodiff<Flex, C> {
         w: FloatTensor<Self>,
         b: FloatTensor<Self>,
     ) -> FloatTensor<Self> {
-        match ConvEluBackward
-            .prepare::<C>([x.node(), w.node(), b.node()])
-            .compute_bound()
-            .stateful()
-        {
-            OpsKind::Tracked(prep) => {
-                let xc = contiguous(x.primitive());
-                let wc = contiguous(w.primitive());
-                let bc = contiguous(b.primitive());
-                let g = Geom::new(xc.layout().shape(), wc.layout().shape());
-                let wk = g.gemm_weights(slice(&wc));
-                let y = flex_tensor(
-                    forward(slice(&xc), &wk, slice(&bc), &g),
-                    vec![g.b, g.ho, g.wo, g.cout],
-                );
-                prep.finish((xc, y.clone(), wk, g), y)
-            }
-            OpsKind::UnTracked(prep) => prep.finish(<Flex as ConvEluOps>::conv3x3s2_elu(
-                x.into_primitive(),
-                w.into_primitive(),
-                b.into_primitive(),
-            )),
+        tracked::<C>(x, w, b, false)
+    }
+
+    fn conv3x3s2_elu_flat(
+        x: FloatTensor<Self>,
+        w: FloatTensor<Self>,
+        b: FloatTensor<Self>,
+    ) -> FloatTensor<Self> {
+        tracked::<C>(x, w, b, true)
+    }
+}
+
+/// The layer under autodiff: the forward keeps the input, the NHWC output and the GEMM-layout
+/// weights for [`ConvEluBackward`].
+fn tracked<C: CheckpointStrategy>(
+    x: FloatTensor<Autodiff<Flex, C>>,
+    w: FloatTensor<Autodiff<Flex, C>>,
+    b: FloatTensor<Autodiff<Flex, C>>,
+    flat: bool,
+) -> FloatTensor<Autodiff<Flex, C>> {
+    match (ConvEluBackward { flat })
+        .prepare::<C>([x.node(), w.node(), b.node()])
+        .compute_bound()
+        .stateful()
+    {
+        OpsKind::Tracked(prep) => {
+            let xc = contiguous(x.primitive());
+            let wc = contiguous(w.primitive());
+            let bc = contiguous(b.primitive());
+            let g = Geom::new(xc.layout().shape(), wc.layout().shape());
+            let wk = g.gemm_weights(slice(&wc));
+            let y = forward(slice(&xc), &wk, slice(&bc), &g);
+            let out = flat.then(|| {
+                flex_tensor(
+                    transpose_images(&y, g.pix(), g.cout),
+                    vec![g.b, g.cout * g.pix()],
+                )
+            });
+            // The NHWC output is both the result and the state (shared storage) unless flat.
+            let y = flex_tensor(y, vec![g.b, g.ho, g.wo, g.cout]);
+            let out = out.unwrap_or_else(|| y.clone());
+            prep.finish((xc, y, wk, g), out)
+        }
+        OpsKind::UnTracked(prep) => {
+            let (x, w, b) = (x.into_primitive(), w.into_primitive(), b.into_primitive());
+            prep.finish(if flat {
+                <Flex as ConvEluOps>::conv3x3s2_elu_flat(x, w, b)
+            } else {
+                <Flex as ConvEluOps>::conv3x3s2_elu(x, w, b)
+            })
         }
     }
 }
