@@ -6,7 +6,7 @@
 //! way, and ELU as five element-wise passes; on this network that made the whole update about
 //! three times slower than PyTorch on the same two cores. Here a layer is one batched
 //! im2col + GEMM ([`super::gemm512`]'s AVX-512 kernel where the CPU has it, else the `gemm`
-//! crate, the one burn-flex itself uses) over chunks of ~2,048 output
+//! crate, the one burn-flex itself uses) over chunks of ~512 output
 //! pixels, bias and ELU fused into the same pass, and the backward is
 //! `dz = dy · ELU'(z)` (from the output: `ELU'(z) = 1` where `y > 0`, else `y + 1`),
 //! `dW = im2colᵀ · dz`, `db = Σ dz`, `dx = col2im(dz · Wᵀ)`. Chunks run in parallel on rayon's
@@ -31,8 +31,10 @@ use burn::tensor::{Bytes, DType, Device, Shape, Tensor};
 use burn_flex::{FlexTensor, Layout};
 use rayon::prelude::*;
 
-/// Output pixels per chunk of work (rows of the im2col matrix).
-const CHUNK_ROWS: usize = 2048;
+/// Output pixels per chunk of work (rows of the im2col matrix). 512 rows of 288 keep a chunk's
+/// im2col (576 KiB) in L2 between its write and the GEMM's read; against 2,048, 8-20% more
+/// update throughput on this project's Xeon (docs/learner.md, "Benchmark").
+const CHUNK_ROWS: usize = 512;
 
 /// The fused layer as a burn backend extension (Flex, and autodiff over Flex).
 #[backend_extension(Flex, Autodiff)]

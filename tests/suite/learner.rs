@@ -1015,7 +1015,7 @@ fn fused_convolutions_match_burn(channels: usize) {
         );
     }
     close(&dx_fast, &dx_burn, 1e-4, 1e-6);
-    // A batch that spans several work chunks (2,048 output pixels each) gives the same rows.
+    // A batch that spans several work chunks (512 output pixels each) gives the same rows.
     let big = 40;
     let xb = unpack(packed_from_bytes(&noise_bytes(big, 2), big, &dev).unwrap());
     let enc_inf = burn::module::Module::valid(&enc);
