@@ -126,25 +126,25 @@ impl Geom {
     }
     /// Burn's `[Cout, Cin, 3, 3]` weights → the GEMM's `[9 Cin, Cout]`.
     fn gemm_weights(&self, w: &[f32]) -> Vec<f32> {
-        let (cin, cout) = (self.cin, self.cout);
-        let mut out = vec![0.0f32; 9 * cin * cout];
-        for co in 0..cout {
-            for ci in 0..cin {
-                for t in 0..9 {
-                    out[(t * cin + ci) * cout + co] = w[(co * cin + ci) * 9 + t];
-                }
-            }
-        }
-        out
+        self.permute_weights(w, true)
     }
     /// A `[9 Cin, Cout]` weight gradient → burn's `[Cout, Cin, 3, 3]`.
     fn burn_weights(&self, dw: &[f32]) -> Vec<f32> {
+        self.permute_weights(dw, false)
+    }
+    /// The one index map between the two weight layouts, read one way or the other.
+    fn permute_weights(&self, src: &[f32], to_gemm: bool) -> Vec<f32> {
         let (cin, cout) = (self.cin, self.cout);
         let mut out = vec![0.0f32; 9 * cin * cout];
         for co in 0..cout {
             for ci in 0..cin {
                 for t in 0..9 {
-                    out[(co * cin + ci) * 9 + t] = dw[(t * cin + ci) * cout + co];
+                    let (gemm, burn) = ((t * cin + ci) * cout + co, (co * cin + ci) * 9 + t);
+                    if to_gemm {
+                        out[gemm] = src[burn];
+                    } else {
+                        out[burn] = src[gemm];
+                    }
                 }
             }
         }
@@ -163,20 +163,25 @@ impl Geom {
 }
 
 /// `t` itself when its elements are one contiguous window of its buffer (a batch slice of the
-/// rollout's frames is: copying it cost 3% of an update), else a contiguous copy.
-fn contiguous(t: &FlexTensor) -> FlexTensor {
-    assert_eq!(t.dtype(), DType::F32, "conv3x3s2_elu works on f32 tensors");
+/// rollout's frames is: copying it cost 3% of an update), else a contiguous copy. Shared with
+/// [`super::fastlstm`].
+pub(super) fn contiguous(t: &FlexTensor) -> FlexTensor {
+    assert_eq!(
+        t.dtype(),
+        DType::F32,
+        "the fused CPU ops work on f32 tensors"
+    );
     if t.as_slice::<f32>().is_some() {
         return t.clone();
     }
     t.to_contiguous()
 }
 
-fn slice(t: &FlexTensor) -> &[f32] {
+pub(super) fn slice(t: &FlexTensor) -> &[f32] {
     t.as_slice::<f32>().expect("contiguous f32")
 }
 
-fn flex_tensor(data: Vec<f32>, shape: Vec<usize>) -> FlexTensor {
+pub(super) fn flex_tensor(data: Vec<f32>, shape: Vec<usize>) -> FlexTensor {
     FlexTensor::new(
         Bytes::from_elems(data),
         Layout::contiguous(Shape::from(shape)),

@@ -30,11 +30,11 @@ use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{Backend, Dispatch, Flex, backend_extension};
-use burn::tensor::{Bytes, DType, Shape, Tensor};
-use burn_flex::{FlexTensor, Layout};
+use burn::tensor::Tensor;
+use burn_flex::FlexTensor;
 use rayon::prelude::*;
 
-use super::fastconv::{exp_parts, matmul};
+use super::fastconv::{contiguous, exp_parts, flex_tensor, matmul, slice};
 
 /// The fused recurrence as a burn backend extension (Flex, and autodiff over Flex).
 #[backend_extension(Flex, Autodiff)]
@@ -133,12 +133,13 @@ unsafe impl Sync for Out {}
 #[derive(Debug)]
 struct Saved {
     d: Dims,
-    wh: Vec<f32>,
-    keep: Vec<f32>,
-    h0: Vec<f32>,
-    c0: Vec<f32>,
-    /// `[S + 1, N, H]`: `h_t`, then the last `c`.
-    out: Vec<f32>,
+    /// The inputs the backward reads (contiguous, sharing the callers' storage).
+    wh: FlexTensor,
+    keep: FlexTensor,
+    h0: FlexTensor,
+    c0: FlexTensor,
+    /// `[S + 1, N, H]`: `h_t`, then the last `c` (the operation's output, shared).
+    out: FlexTensor,
     /// `[S, N, 4H]`: the activated gates `i, f, g, o`.
     act: Vec<f32>,
     /// `[S, N, H]`: `c_t`.
@@ -147,30 +148,13 @@ struct Saved {
     tc: Vec<f32>,
 }
 
-fn contiguous(t: &FlexTensor) -> Vec<f32> {
-    let t = t.to_contiguous();
-    assert_eq!(t.dtype(), DType::F32, "lstm_sequence works on f32 tensors");
-    t.as_slice::<f32>().expect("contiguous f32").to_vec()
-}
-
-fn flex_tensor(data: Vec<f32>, shape: Vec<usize>) -> FlexTensor {
-    FlexTensor::new(
-        Bytes::from_elems(data),
-        Layout::contiguous(Shape::from(shape)),
-        DType::F32,
-    )
-}
-
-/// The forward recurrence; returns everything [`Saved`] keeps.
-fn forward(
-    d: Dims,
-    xw: &[f32],
-    wh: &[f32],
-    bh: &[f32],
-    keep: &[f32],
-    h0: &[f32],
-    c0: &[f32],
-) -> Saved {
+/// The forward recurrence on the six inputs (any layout; read in place where contiguous);
+/// returns everything [`Saved`] keeps.
+fn forward(inputs: [&FlexTensor; 6]) -> Saved {
+    let [xw_t, wh_t, bh_t, keep_t, h0_t, c0_t] = inputs.map(contiguous);
+    let d = Dims::new(&xw_t, &wh_t, &keep_t, &h0_t);
+    let (xw, wh, bh) = (slice(&xw_t), slice(&wh_t), slice(&bh_t));
+    let (keep, h0, c0) = (slice(&keep_t), slice(&h0_t), slice(&c0_t));
     let (s, n, h) = (d.s, d.n, d.h);
     let mut out = vec![0.0f32; (s + 1) * n * h];
     let mut act = vec![0.0f32; s * n * 4 * h];
@@ -192,11 +176,11 @@ fn forward(
     out[s * n * h..].copy_from_slice(&cs[(s - 1) * n * h..]);
     Saved {
         d,
-        wh: wh.to_vec(),
-        keep: keep.to_vec(),
-        h0: h0.to_vec(),
-        c0: c0.to_vec(),
-        out,
+        wh: wh_t,
+        keep: keep_t,
+        h0: h0_t,
+        c0: c0_t,
+        out: flex_tensor(out, vec![s + 1, n, h]),
         act,
         cs,
         tc,
@@ -348,6 +332,12 @@ fn cells_forward_body(
 /// Gradients of the five inputs `(xw, wh, bh, h0, c0)` from the output's gradient `dout`.
 fn backward(sv: &Saved, dout: &[f32]) -> [Vec<f32>; 5] {
     let Dims { s, n, h } = sv.d;
+    let (wh, keep, h0, out) = (
+        slice(&sv.wh),
+        slice(&sv.keep),
+        slice(&sv.h0),
+        slice(&sv.out),
+    );
     let mut dxw = vec![0.0f32; s * n * 4 * h];
     let mut dh0 = vec![0.0f32; n * h];
     let mut dc0 = vec![0.0f32; n * h];
@@ -355,7 +345,7 @@ fn backward(sv: &Saved, dout: &[f32]) -> [Vec<f32>; 5] {
     let mut wht = vec![0.0f32; 4 * h * h];
     for i in 0..h {
         for j in 0..4 * h {
-            wht[j * h + i] = sv.wh[i * 4 * h + j];
+            wht[j * h + i] = wh[i * 4 * h + j];
         }
     }
     let (pg, ph, pc) = (
@@ -373,12 +363,12 @@ fn backward(sv: &Saved, dout: &[f32]) -> [Vec<f32>; 5] {
     let mut hprev = vec![0.0f32; s * n * h];
     hprev.par_chunks_mut(n * h).enumerate().for_each(|(t, hp)| {
         let src = if t == 0 {
-            &sv.h0[..]
+            h0
         } else {
-            &sv.out[(t - 1) * n * h..t * n * h]
+            &out[(t - 1) * n * h..t * n * h]
         };
         for r in 0..n {
-            let k = sv.keep[t * n + r];
+            let k = keep[t * n + r];
             for j in 0..h {
                 hp[r * h + j] = src[r * h + j] * k;
             }
@@ -420,6 +410,7 @@ unsafe fn backward_rows(
     dc0: Out,
 ) {
     let Dims { s, n, h } = sv.d;
+    let (keep, c0) = (slice(&sv.keep), slice(&sv.c0));
     let nr = r1 - r0;
     // Gradient reaching h_t and c_t from later steps (after the reset mask of step t + 1).
     let mut dh = vec![0.0f32; nr * h];
@@ -432,9 +423,9 @@ unsafe fn backward_rows(
             *d += g;
         }
         for r in 0..nr {
-            let k = sv.keep[t * n + r0 + r];
+            let k = keep[t * n + r0 + r];
             let src = if t == 0 {
-                &sv.c0[(r0 + r) * h..][..h]
+                &c0[(r0 + r) * h..][..h]
             } else {
                 &sv.cs[((t - 1) * n + r0 + r) * h..][..h]
             };
@@ -449,7 +440,7 @@ unsafe fn backward_rows(
         cells_backward(h, a, &sv.tc[rows], &cp, &dh, &mut dc, dz);
         matmul(nr, h, 4 * h, &mut dhp, dz, 4 * h, 1, wht, h, 1);
         for r in 0..nr {
-            let k = sv.keep[t * n + r0 + r];
+            let k = keep[t * n + r0 + r];
             for j in 0..h {
                 dh[r * h + j] = dhp[r * h + j] * k;
                 dc[r * h + j] *= k;
@@ -508,17 +499,7 @@ impl LstmOps for Flex {
         h0: FlexTensor,
         c0: FlexTensor,
     ) -> FlexTensor {
-        let d = Dims::new(&xw, &wh, &keep, &h0);
-        let sv = forward(
-            d,
-            &contiguous(&xw),
-            &contiguous(&wh),
-            &contiguous(&bh),
-            &contiguous(&keep),
-            &contiguous(&h0),
-            &contiguous(&c0),
-        );
-        flex_tensor(sv.out, vec![d.s + 1, d.n, d.h])
+        forward([&xw, &wh, &bh, &keep, &h0, &c0]).out
     }
 }
 
@@ -530,6 +511,7 @@ impl Backward<Flex, 5> for LstmBackward {
 
     fn backward(self, ops: Ops<Self::State, 5>, grads: &mut Gradients, _: &mut Checkpointer) {
         let dout = contiguous(&grads.consume::<Flex>(&ops.node));
+        let dout = slice(&dout);
         let sv = ops.state;
         let Dims { s, n, h } = sv.d;
         let shapes = [
@@ -539,7 +521,7 @@ impl Backward<Flex, 5> for LstmBackward {
             vec![n, h],
             vec![n, h],
         ];
-        let gs = backward(&sv, &dout);
+        let gs = backward(&sv, dout);
         for ((node, g), shape) in ops.parents.into_iter().zip(gs).zip(shapes) {
             if let Some(node) = node {
                 grads.register::<Flex>(node.id, flex_tensor(g, shape));
@@ -563,22 +545,15 @@ impl<C: CheckpointStrategy> LstmOps for Autodiff<Flex, C> {
             .stateful()
         {
             OpsKind::Tracked(prep) => {
-                let d = Dims::new(
+                let sv = forward([
                     xw.primitive(),
                     wh.primitive(),
+                    bh.primitive(),
                     keep.primitive(),
                     h0.primitive(),
-                );
-                let sv = forward(
-                    d,
-                    &contiguous(xw.primitive()),
-                    &contiguous(wh.primitive()),
-                    &contiguous(bh.primitive()),
-                    &contiguous(keep.primitive()),
-                    &contiguous(h0.primitive()),
-                    &contiguous(c0.primitive()),
-                );
-                let out = flex_tensor(sv.out.clone(), vec![d.s + 1, d.n, d.h]);
+                    c0.primitive(),
+                ]);
+                let out = sv.out.clone();
                 prep.finish(Arc::new(sv), out)
             }
             OpsKind::UnTracked(prep) => prep.finish(<Flex as LstmOps>::lstm_sequence(
