@@ -108,7 +108,7 @@ pub struct BenchLearnArgs {
     /// Policy network: lstm or ff.
     #[arg(long, value_enum, default_value_t = gpucur::model::policy::PolicyKind::Lstm)]
     pub policy: gpucur::model::policy::PolicyKind,
-    /// Curiosity: icm, pixels, none, noise-uniform, noise-gaussian, noise-laplace.
+    /// Curiosity: icm, pixels, rnd, none, noise-uniform, noise-gaussian, noise-laplace.
     #[arg(long, value_enum, default_value_t = gpucur::algo::Curiosity::Icm)]
     pub curiosity: gpucur::algo::Curiosity,
     /// Hyper-parameter preset: reference, paper or fast (fast times PPO's update).
@@ -239,7 +239,7 @@ pub struct LearnerArgs {
     /// paper's text).
     #[arg(long, value_enum, default_value_t = gpucur::algo::Preset::Fast)]
     pub preset: gpucur::algo::Preset,
-    /// Intrinsic reward: icm, pixels, none, noise-uniform, noise-gaussian, noise-laplace.
+    /// Intrinsic reward: icm, pixels, rnd, none, noise-uniform, noise-gaussian, noise-laplace.
     #[arg(long, value_enum, default_value_t = gpucur::algo::Curiosity::Icm)]
     pub curiosity: gpucur::algo::Curiosity,
     /// Policy network: lstm (the paper's) or ff (encoder → Linear 256 ELU) [fast: ff;

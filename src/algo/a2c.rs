@@ -62,7 +62,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         let values_int = pout.value_int.as_ref().map(det2);
 
         let noise = ep.noise.as_ref().map(|x| cols(x).reshape([rows]));
-        let net = CuriosityNet::of(l.icm.as_ref(), l.pixels.as_ref(), noise);
+        let net = CuriosityNet::of(l.models(), noise);
         let cur = curiosity(
             &net,
             &cfg,

@@ -18,6 +18,9 @@ pub enum Curiosity {
     Icm,
     /// ICM-pixels: `r_i = η · ½ mean_pixels (ŝ_t+1 − s_t+1)²`; no inverse model.
     Pixels,
+    /// Random Network Distillation: `r_i = η · ½ Σ_features (f̂(s_t+1) − f(s_t+1))²`, a trained
+    /// predictor against a fixed random network (state novelty, not action-conditioned).
+    Rnd,
     /// No intrinsic reward (plain A2C).
     None,
     /// `r_i ~ U[loc − scale, loc + scale]`, fresh per transition.
@@ -29,9 +32,9 @@ pub enum Curiosity {
 }
 
 impl Curiosity {
-    /// True for the variants with a trained curiosity network (ICM, ICM-pixels).
+    /// True for the variants with a trained curiosity network (ICM, ICM-pixels, RND).
     pub fn has_model(self) -> bool {
-        matches!(self, Curiosity::Icm | Curiosity::Pixels)
+        matches!(self, Curiosity::Icm | Curiosity::Pixels | Curiosity::Rnd)
     }
 
     /// True for the random-noise baselines.
@@ -48,6 +51,7 @@ impl std::fmt::Display for Curiosity {
         f.write_str(match self {
             Curiosity::Icm => "icm",
             Curiosity::Pixels => "pixels",
+            Curiosity::Rnd => "rnd",
             Curiosity::None => "none",
             Curiosity::NoiseUniform => "noise-uniform",
             Curiosity::NoiseGaussian => "noise-gaussian",

@@ -79,8 +79,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
     let chunk = env_chunk(l, n, t_len);
     let before = (
         l.policy.clone(),
-        l.icm.clone(),
-        l.pixels.clone(),
+        l.models_owned(),
         l.adam_policy.clone(),
         l.adam_icm.clone(),
         l.norm.clone(),
@@ -171,7 +170,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
                     (col::CLIPPED, det(ps.clipped)),
                 ];
                 if train_curiosity {
-                    let net = CuriosityNet::of(l.icm.as_ref(), l.pixels.as_ref(), None);
+                    let net = CuriosityNet::of(l.models(), None);
                     let cur = curiosity(&net, &cfg, frames, mc, rows, actions, mask, l.num_actions);
                     if let Some(c) = cur.loss {
                         loss = loss + (c * inv_count.clone()).mul_scalar(cfg.icm_scale);
@@ -247,7 +246,9 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         optimizer_steps: steps,
     };
     if let Err(e) = check_finite(&stats, l.updates) {
-        (l.policy, l.icm, l.pixels, l.adam_policy, l.adam_icm, l.norm) = before;
+        let models;
+        (l.policy, models, l.adam_policy, l.adam_icm, l.norm) = before;
+        l.restore_models(models);
         return Err(e);
     }
     Ok(stats)
@@ -264,8 +265,7 @@ fn rollout_pass(
     n: usize,
 ) -> Result<(Pass, Tensor<1>)> {
     let cfg = l.cfg.clone();
-    let icm = l.icm.as_ref().map(|m| burn::module::Module::valid(m));
-    let pixels = l.pixels.as_ref().map(|m| burn::module::Module::valid(m));
+    let models = l.models_valid();
     let (mut logp, mut vals, mut vals_int, mut raws) = (vec![], vec![], vec![], vec![]);
     for n0 in (0..n).step_by(chunk) {
         let nc = chunk.min(n - n0);
@@ -287,7 +287,7 @@ fn rollout_pass(
             vals_int.push(vi.reshape([t_len + 1, nc]));
         }
         let noise = ep.noise.as_ref().map(|x| cols(x).reshape([rows]));
-        let net = CuriosityNet::of(icm.as_ref(), pixels.as_ref(), noise);
+        let net = CuriosityNet::of(models.as_ref(), noise);
         let cur = curiosity(&net, &cfg, frames, nc, rows, actions, mask, l.num_actions);
         raws.push(cur.reward.reshape([t_len, nc]));
     }

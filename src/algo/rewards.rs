@@ -19,6 +19,7 @@ use crate::learner::Rollout;
 use crate::model::icm::{Icm, PixelIcm, one_hot};
 use crate::model::obs::{OBS_WORDS, unpack};
 use crate::model::policy::PolicyState;
+use crate::model::rnd::Rnd;
 use crate::model::total_sum;
 
 /// Where intrinsic rewards come from, for one call of [`curiosity`].
@@ -27,6 +28,8 @@ pub enum CuriosityNet<'a> {
     Icm(&'a Icm),
     /// ICM-pixels.
     Pixels(&'a PixelIcm),
+    /// Random Network Distillation.
+    Rnd(&'a Rnd),
     /// Random-noise rewards `[B]`, already drawn.
     Noise(Tensor<1>),
     /// No intrinsic reward.
@@ -34,19 +37,35 @@ pub enum CuriosityNet<'a> {
 }
 
 impl<'a> CuriosityNet<'a> {
-    /// The learner's source: its ICM or ICM-pixels model, else the noise rewards `[B]` of this
-    /// chunk, else none.
-    pub fn of(
-        icm: Option<&'a Icm>,
-        pixels: Option<&'a PixelIcm>,
-        noise: Option<Tensor<1>>,
-    ) -> Self {
-        match (icm, pixels, noise) {
-            (Some(icm), _, _) => CuriosityNet::Icm(icm),
-            (_, Some(px), _) => CuriosityNet::Pixels(px),
-            (_, _, Some(noise)) => CuriosityNet::Noise(noise),
+    /// The learner's source: its ICM, ICM-pixels or RND model, else the noise rewards `[B]` of
+    /// this chunk, else none.
+    pub fn of(models: Models<'a>, noise: Option<Tensor<1>>) -> Self {
+        match (models, noise) {
+            (Models(Some(icm), _, _), _) => CuriosityNet::Icm(icm),
+            (Models(_, Some(px), _), _) => CuriosityNet::Pixels(px),
+            (Models(_, _, Some(rnd)), _) => CuriosityNet::Rnd(rnd),
+            (_, Some(noise)) => CuriosityNet::Noise(noise),
             _ => CuriosityNet::None,
         }
+    }
+}
+
+/// The learner's curiosity models, at most one of them present.
+#[derive(Debug, Clone, Copy)]
+pub struct Models<'a>(
+    pub Option<&'a Icm>,
+    pub Option<&'a PixelIcm>,
+    pub Option<&'a Rnd>,
+);
+
+/// The learner's curiosity models, owned (e.g. their copies without autodiff).
+#[derive(Debug, Clone)]
+pub struct OwnedModels(pub Option<Icm>, pub Option<PixelIcm>, pub Option<Rnd>);
+
+impl OwnedModels {
+    /// Borrow them.
+    pub fn as_ref(&self) -> Models<'_> {
+        Models(self.0.as_ref(), self.1.as_ref(), self.2.as_ref())
     }
 }
 
@@ -133,7 +152,7 @@ pub struct CuriosityOut {
     /// autodiff.
     pub reward: Tensor<1>,
     /// `[1]` the curiosity loss summed over the masked rows, `(1 − β) Σ CE + β Σ L_F` (ICM) or
-    /// `Σ L_F` (pixels), with its graph; `None` without a model.
+    /// `Σ L_F` (pixels, RND: the predictor's error), with its graph; `None` without a model.
     pub loss: Option<Tensor<1>>,
     /// `[1]` inverse cross-entropy sum (detached; 0 without an ICM).
     pub inverse: Tensor<1>,
@@ -187,6 +206,19 @@ pub fn curiosity(
                 .encoder
                 .forward(frames.narrow(0, 0, b), cfg.encoder_chunk);
             let err = pixel_error(px.predict(phi_t, onehot()), frames_n) * mask;
+            let fwd = total_sum(err.clone());
+            CuriosityOut {
+                reward: err.detach().without_autodiff().mul_scalar(cfg.eta),
+                loss: Some(fwd.clone()),
+                inverse: zero(),
+                forward: fwd.detach(),
+                correct: zero(),
+            }
+        }
+        CuriosityNet::Rnd(rnd) => {
+            let frames_n = frames.narrow(0, next, b);
+            let target = rnd.target(frames_n.clone(), cfg.encoder_chunk);
+            let err = forward_error(rnd.predict(frames_n, cfg.encoder_chunk), target) * mask;
             let fwd = total_sum(err.clone());
             CuriosityOut {
                 reward: err.detach().without_autodiff().mul_scalar(cfg.eta),

@@ -218,6 +218,9 @@ impl Learner {
         if let Some(px) = &self.pixels {
             add("icm", named_params(px)?);
         }
+        if let Some(rnd) = &self.rnd {
+            add("icm", named_params(rnd)?);
+        }
         tensors.extend(adam_params(&self.adam_policy, "adam/policy")?);
         tensors.extend(adam_params(&self.adam_icm, "adam/icm")?);
         tensors.extend(norm_params(self)?);
@@ -299,6 +302,9 @@ impl Learner {
         if let Some(px) = l.pixels.take() {
             l.pixels = Some(load_params(px, &strip(&tensors, "icm"), &what("icm"))?);
         }
+        if let Some(rnd) = l.rnd.take() {
+            l.rnd = Some(load_params(rnd, &strip(&tensors, "icm"), &what("icm"))?);
+        }
         let dev = l.device.clone();
         restore_adam(
             &mut l.adam_policy,
@@ -360,6 +366,8 @@ impl Learner {
                         self.icm = Some(load_params(icm, &src, &what("icm"))?);
                     } else if let Some(px) = self.pixels.take() {
                         self.pixels = Some(load_params(px, &src, &what("icm"))?);
+                    } else if let Some(rnd) = self.rnd.take() {
+                        self.rnd = Some(load_params(rnd, &src, &what("icm"))?);
                     } else {
                         return Err(Error::Usage(format!(
                             "this learner has no curiosity network (curiosity {}), so it cannot \

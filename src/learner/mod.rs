@@ -29,6 +29,7 @@ use burn::tensor::{Device, Int, IntDType, Tensor, TensorData};
 
 use crate::algo::adam::{Adam, Grads};
 use crate::algo::reward_norm::RewardNorm;
+use crate::algo::rewards::{Models, OwnedModels};
 use crate::algo::{Algo, Curiosity, LearnerConfig};
 use crate::env::rng::{rng_key, rng_u32};
 use crate::error::{Error, Result};
@@ -36,6 +37,7 @@ use crate::model::icm::{Icm, PixelIcm};
 use crate::model::init::Init;
 use crate::model::obs::{OBS_WORDS, unpack};
 use crate::model::policy::{ActorCritic, PolicyOut, PolicyState};
+use crate::model::rnd::Rnd;
 
 pub use crate::model::policy::PolicyKind;
 pub use rollout::{Rollout, RolloutBuilder, episode_starts};
@@ -104,7 +106,7 @@ pub struct UpdateStats {
 pub enum Part {
     /// The actor-critic's weights.
     Policy,
-    /// The curiosity network's weights (ICM or ICM-pixels).
+    /// The curiosity network's weights (ICM, ICM-pixels or RND).
     Icm,
 }
 
@@ -118,6 +120,7 @@ pub struct Learner {
     pub(crate) policy: ActorCritic,
     pub(crate) icm: Option<Icm>,
     pub(crate) pixels: Option<PixelIcm>,
+    pub(crate) rnd: Option<Rnd>,
     pub(crate) policy_infer: ActorCritic,
     pub(crate) adam_policy: Adam,
     pub(crate) adam_icm: Adam,
@@ -189,13 +192,19 @@ impl Learner {
             &mut init,
         );
         let mut init = Init::new(seed, ICM_SALT, &ad);
-        let (icm, pixels) = match cfg.curiosity {
-            Curiosity::Icm => (Some(Icm::new(&cfg.model, num_actions, &mut init)), None),
+        let (icm, pixels, rnd) = match cfg.curiosity {
+            Curiosity::Icm => (
+                Some(Icm::new(&cfg.model, num_actions, &mut init)),
+                None,
+                None,
+            ),
             Curiosity::Pixels => (
                 None,
                 Some(PixelIcm::new(&cfg.model, num_actions, &mut init)),
+                None,
             ),
-            _ => (None, None),
+            Curiosity::Rnd => (None, None, Some(Rnd::new(&cfg.model, &mut init))),
+            _ => (None, None, None),
         };
         let adam = || Adam::new(cfg.adam_beta1, cfg.adam_beta2, cfg.adam_eps);
         Ok(Learner {
@@ -203,6 +212,7 @@ impl Learner {
             policy,
             icm,
             pixels,
+            rnd,
             adam_policy: adam(),
             adam_icm: adam(),
             cfg,
@@ -241,6 +251,34 @@ impl Learner {
         if let Some(px) = &self.pixels {
             g_icm.accumulate(Grads::collect(px, grads));
         }
+        if let Some(rnd) = &self.rnd {
+            g_icm.accumulate(Grads::collect(rnd, grads));
+        }
+    }
+
+    /// The curiosity models (at most one is present).
+    pub(crate) fn models(&self) -> Models<'_> {
+        Models(self.icm.as_ref(), self.pixels.as_ref(), self.rnd.as_ref())
+    }
+
+    /// Copies of the curiosity models without autodiff (for rewards alone).
+    pub(crate) fn models_valid(&self) -> OwnedModels {
+        use burn::module::Module as _;
+        OwnedModels(
+            self.icm.as_ref().map(|m| m.valid()),
+            self.pixels.as_ref().map(|m| m.valid()),
+            self.rnd.as_ref().map(|m| m.valid()),
+        )
+    }
+
+    /// The curiosity models, owned (to restore them after a failed update).
+    pub(crate) fn models_owned(&self) -> OwnedModels {
+        OwnedModels(self.icm.clone(), self.pixels.clone(), self.rnd.clone())
+    }
+
+    /// Put back models taken with [`Learner::models_owned`].
+    pub(crate) fn restore_models(&mut self, m: OwnedModels) {
+        (self.icm, self.pixels, self.rnd) = (m.0, m.1, m.2);
     }
 
     /// One Adam step of the policy and of the curiosity network with rate `lr`.
@@ -256,6 +294,9 @@ impl Learner {
         }
         if let Some(px) = self.pixels.take() {
             self.pixels = Some(self.adam_icm.step(px, g_icm, lr));
+        }
+        if let Some(rnd) = self.rnd.take() {
+            self.rnd = Some(self.adam_icm.step(rnd, g_icm, lr));
         }
     }
 
@@ -334,6 +375,11 @@ impl Learner {
         self.pixels.as_ref()
     }
 
+    /// The RND target and predictor, when `curiosity = rnd`.
+    pub fn rnd(&self) -> Option<&Rnd> {
+        self.rnd.as_ref()
+    }
+
     /// Trainable parameters of the policy.
     pub fn policy_params(&self) -> usize {
         self.policy.num_params()
@@ -343,6 +389,7 @@ impl Learner {
     pub fn icm_params(&self) -> usize {
         self.icm.as_ref().map_or(0, |m| m.num_params())
             + self.pixels.as_ref().map_or(0, |m| m.num_params())
+            + self.rnd.as_ref().map_or(0, |m| m.predictor_params())
     }
 
     /// Zero policy state for `n` envs (every episode starting).

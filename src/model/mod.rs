@@ -5,6 +5,8 @@
 //! - [`policy`]: the actor-critic (encoder → LSTM 256 or Linear 256 + ELU → value, logits).
 //! - [`icm`]: the Intrinsic Curiosity Module (own encoder, inverse and forward models) and the
 //!   ICM-pixels baseline (forward model through transposed convolutions to the next frame).
+//! - [`rnd`]: Random Network Distillation (fixed random target, trained predictor), the
+//!   state-novelty comparison arm.
 //! - [`obs`]: packed `u8` observations (4 pixels per 32-bit word) → floats in `[0, 1]`.
 //! - [`init`]: the reference code's initialisers, drawn on the host from an explicit seed so
 //!   that every backend starts from the same weights.
@@ -21,6 +23,7 @@ pub mod init;
 pub mod obs;
 pub mod params;
 pub mod policy;
+pub mod rnd;
 
 /// Layer sizes. The defaults are the paper's; tests shrink them (a finite-difference gradient
 /// check needs a tiny network). The input is always `[4, 42, 42]` and the encoder always has

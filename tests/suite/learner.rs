@@ -98,6 +98,12 @@ fn parameter_counts_match_reference_md() {
     px.curiosity = Curiosity::Pixels;
     let l = Learner::new(px, 4, dev.clone(), 0).unwrap();
     assert_eq!(l.icm_params(), 142_112, "ICM-pixels");
+    // RND, the predictor only (the target is fixed): encoder 28,928 + [288 → 256] 73,984 +
+    // [256 → 256] 65,792.
+    let mut rnd = LearnerConfig::default();
+    rnd.curiosity = Curiosity::Rnd;
+    let l = Learner::new(rnd, 4, dev.clone(), 0).unwrap();
+    assert_eq!(l.icm_params(), 168_704, "RND");
     let mut none = LearnerConfig::default();
     none.curiosity = Curiosity::None;
     assert_eq!(Learner::new(none, 4, dev, 0).unwrap().icm_params(), 0);
@@ -671,6 +677,50 @@ fn forward_loss_falls_and_one_update_lowers_the_total_loss_on_a_repeated_batch()
     assert_eq!(l.transitions(), 27 * 40);
 }
 
+/// RND: the predictor learns a repeated batch (its error, the reward, falls) while the target
+/// never moves, and a checkpoint resumes it exactly.
+#[test]
+fn rnd_predictor_learns_while_its_target_stays_fixed() {
+    let dev = flex();
+    let mut cfg = small_cfg(Curiosity::Rnd, PolicyKind::Ff);
+    cfg.lr = 1e-3;
+    let mut l = Learner::new(cfg, 4, dev.clone(), 6).unwrap();
+    let r = visible_action_rollout(&l, 4, 6, 2);
+    let params = |l: &Learner| named_params(l.rnd().unwrap()).unwrap();
+    let (target0, pred0): (Vec<_>, Vec<_>) = params(&l)
+        .into_iter()
+        .partition(|p| p.path.starts_with("target"));
+    assert!(!target0.is_empty() && !pred0.is_empty());
+    let first = l.update(&r).unwrap();
+    let mut last = first.clone();
+    for _ in 0..20 {
+        last = l.update(&r).unwrap();
+    }
+    assert!(
+        last.forward_loss < 0.5 * first.forward_loss,
+        "predictor error {} → {}",
+        first.forward_loss,
+        last.forward_loss
+    );
+    assert!(last.intrinsic_reward < first.intrinsic_reward);
+    let (target1, pred1): (Vec<_>, Vec<_>) = params(&l)
+        .into_iter()
+        .partition(|p| p.path.starts_with("target"));
+    assert_eq!(target0, target1, "the target network moved");
+    for (a, b) in pred0.iter().zip(&pred1) {
+        assert_ne!(a.values, b.values, "{} did not train", a.path);
+    }
+    let dir = std::env::temp_dir().join(format!("gpucur-rnd-ckpt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("learner.ckpt");
+    l.save(&path).unwrap();
+    let mut back = Learner::load(&path, dev).unwrap();
+    assert_eq!(params(&back), params(&l));
+    assert_eq!(l.update(&r).unwrap(), back.update(&r).unwrap());
+    assert_eq!(params(&back), params(&l));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 #[test]
 fn chunked_update_equals_the_whole_batch() {
     let dev = flex();
@@ -714,6 +764,7 @@ fn every_curiosity_kind_updates_and_noise_rewards_are_drawn() {
     let dev = flex();
     for c in [
         Curiosity::Pixels,
+        Curiosity::Rnd,
         Curiosity::None,
         Curiosity::NoiseUniform,
         Curiosity::NoiseGaussian,
@@ -728,7 +779,9 @@ fn every_curiosity_kind_updates_and_noise_rewards_are_drawn() {
         assert!(s.total_loss.is_finite(), "{c}");
         match c {
             Curiosity::None => assert_eq!(s.intrinsic_reward, 0.0),
-            Curiosity::Pixels => assert!(s.intrinsic_reward > 0.0 && s.forward_loss > 0.0),
+            Curiosity::Pixels | Curiosity::Rnd => {
+                assert!(s.intrinsic_reward > 0.0 && s.forward_loss > 0.0, "{c}")
+            }
             _ => assert!(
                 (s.intrinsic_reward - 0.5).abs() < 0.15,
                 "{c}: {}",

@@ -402,6 +402,7 @@ fn every_curiosity_kind_trains_with_ppo_and_bad_settings_are_refused() {
     for curiosity in [
         Curiosity::Icm,
         Curiosity::Pixels,
+        Curiosity::Rnd,
         Curiosity::None,
         Curiosity::NoiseGaussian,
     ] {
