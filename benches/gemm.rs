@@ -2,7 +2,8 @@
 //! `gpucur::model::gemm512` beside the `gemm` crate on the same inputs in the same run, one JSON
 //! object per shape. Shapes: a 2,016-row work chunk of the forward (`fwd`), weight-gradient
 //! (`wgrad`, left side transposed) and input-gradient (`igrad`, right side transposed) products
-//! at 32 and 16 channels, and the first layer (4 input channels).
+//! at 32 and 16 channels, the first layer (4 input channels), and the LSTM policy's input
+//! projection with its two gradients.
 
 use std::time::Instant;
 
@@ -29,6 +30,11 @@ fn main() {
         ("igrad16", 2016, 144, 16, true, false),
         ("l1fwd", 1764, 32, 36, true, true),
         ("l1wgrad", 36, 32, 1764, false, true),
+        // The LSTM's input projection at 16 envs × 21 frames (x [336, 288] · W [288, 1024]) and
+        // its two gradients.
+        ("lstm_in_fwd", 336, 1024, 288, true, true),
+        ("lstm_in_dx", 336, 288, 1024, true, false),
+        ("lstm_in_dw", 288, 1024, 336, false, true),
     ];
     for (name, m, n, k, lhs_rm, rhs_rm) in shapes {
         let lhs: Vec<f32> = (0..m * k).map(|_| rnd()).collect();

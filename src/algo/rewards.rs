@@ -216,9 +216,9 @@ pub fn curiosity(
             }
         }
         CuriosityNet::Rnd(rnd) => {
-            let frames_n = frames.narrow(0, next, b);
-            let target = rnd.target(frames_n.clone(), cfg.encoder_chunk);
-            let err = forward_error(rnd.predict(frames_n, cfg.encoder_chunk), target) * mask;
+            let x = rnd.input(frames.narrow(0, next, b));
+            let target = rnd.target(x.clone(), cfg.encoder_chunk);
+            let err = forward_error(rnd.predict(x, cfg.encoder_chunk), target) * mask;
             let fwd = total_sum(err.clone());
             CuriosityOut {
                 reward: err.detach().without_autodiff().mul_scalar(cfg.eta),

@@ -310,9 +310,34 @@ impl Learner {
     /// before this update. Reads back one vector of scalars; a non-finite loss is
     /// [`Error::Diverged`] and leaves the weights unchanged.
     pub fn update(&mut self, rollout: &Rollout) -> Result<UpdateStats> {
+        // RND whitens its inputs by statistics that include this rollout's frames; a failed
+        // update leaves them as they were, with the weights.
+        let rnd_before = self.rnd.clone();
+        if let Some(mut rnd) = self.rnd.take() {
+            let [t1, n, w] = rollout.obs.dims();
+            let next = rollout
+                .obs
+                .clone()
+                .narrow(0, 1, t1 - 1)
+                .reshape([(t1 - 1) * n, w]);
+            // At most 16,384 frames (115 MB of floats) at a time.
+            let rows = (t1 - 1) * n;
+            for r0 in (0..rows).step_by(16_384) {
+                let part = next.clone().narrow(0, r0, 16_384.min(rows - r0));
+                rnd = rnd.observe(crate::model::obs::unpack_newest(part));
+            }
+            self.rnd = Some(rnd);
+        }
         let stats = match self.cfg.algo {
-            Algo::A2c => crate::algo::a2c::update(self, rollout)?,
-            Algo::Ppo => crate::algo::ppo::update(self, rollout)?,
+            Algo::A2c => crate::algo::a2c::update(self, rollout),
+            Algo::Ppo => crate::algo::ppo::update(self, rollout),
+        };
+        let stats = match stats {
+            Ok(s) => s,
+            Err(e) => {
+                self.rnd = rnd_before;
+                return Err(e);
+            }
         };
         self.policy_infer = self.policy.valid();
         self.updates += 1;

@@ -29,9 +29,14 @@ pub struct Encoder {
 impl Encoder {
     /// A freshly initialised encoder.
     pub fn new(cfg: &ModelConfig, init: &mut Init) -> Encoder {
+        Self::with_input(cfg, STACK, init)
+    }
+
+    /// A freshly initialised encoder of `[B, cin, 42, 42]` inputs (RND reads one frame).
+    pub fn with_input(cfg: &ModelConfig, cin: usize, init: &mut Init) -> Encoder {
         let c = cfg.channels;
         let convs = (0..4)
-            .map(|i| init.conv3x3s2(if i == 0 { STACK } else { c }, c))
+            .map(|i| init.conv3x3s2(if i == 0 { cin } else { c }, c))
             .collect();
         Encoder { convs }
     }

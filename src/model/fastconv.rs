@@ -264,6 +264,11 @@ unsafe fn im2col_body<const C: usize>(
                         let s = xp.add(((b * g.h + iy - 1) * g.w + 2 * ox + lo - 1) * cin);
                         if lo == 0 && hi == 3 {
                             std::ptr::copy_nonoverlapping(s, d, 3 * cin);
+                        } else if C > 0 && hi - lo == 2 {
+                            // The first column (taps 1, 2) and the last of an odd width
+                            // (taps 0, 1): a fixed length, so no library call per edge pixel.
+                            std::ptr::write_bytes(d, 0, 3 * C);
+                            std::ptr::copy_nonoverlapping(s, d.add(lo * C), 2 * C);
                         } else {
                             std::ptr::write_bytes(d, 0, 3 * cin);
                             std::ptr::copy_nonoverlapping(s, d.add(lo * cin), (hi - lo) * cin);

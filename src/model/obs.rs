@@ -125,6 +125,31 @@ pub fn unpack(packed: Tensor<2, Int>) -> Tensor<4> {
         .div_scalar(255.0)
 }
 
+/// The newest frame of each of `[M, OBS_WORDS]` packed observations as `[M, 42 · 42]` floats in
+/// `[0, 1]` (RND's input statistics; a quarter of the full unpack).
+pub fn unpack_newest(packed: Tensor<2, Int>) -> Tensor<2> {
+    let [m, w] = packed.dims();
+    assert_eq!(
+        w, OBS_WORDS,
+        "packed observations must have {OBS_WORDS} words per env"
+    );
+    let plane = FRAME * FRAME / 4;
+    let words = packed.narrow(1, (STACK - 1) * plane, plane);
+    let bytes: Vec<Tensor<2, Int>> = (0..4)
+        .map(|k| {
+            words
+                .clone()
+                .bitwise_right_shift_scalar(8 * k)
+                .bitwise_and_scalar(255)
+        })
+        .collect();
+    // [M, words, 4]: byte k of word w is pixel 4w + k.
+    Tensor::stack::<3>(bytes, 2)
+        .reshape([m, FRAME * FRAME])
+        .float()
+        .div_scalar(255.0)
+}
+
 /// Unpack `[T, N, OBS_WORDS]` into `[T * N, 4, 42, 42]` (time-major rows).
 pub fn unpack_seq(packed: Tensor<3, Int>) -> Tensor<4> {
     let [t, n, w] = packed.dims();

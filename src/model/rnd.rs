@@ -8,14 +8,19 @@
 //! error it does not depend on the action, so a view that is reached often (turning in place in
 //! one room) stops paying whichever action reaches it.
 //!
-//! Left out against the RND paper: the per-pixel observation normalisation of the target's and
-//! predictor's inputs (the frames go in as `[0, 1]` floats, as for the ICM), and training the
-//! predictor on a random subset of the transitions.
+//! As in the RND paper, both networks see only the newest frame of the observation, whitened
+//! per pixel by running statistics of the frames seen so far and clipped to `[-5, 5]`
+//! (`(x − μ) / σ`). The statistics are part of the module, so checkpoints carry them; they
+//! take no gradient. Left out: initialising them from random-policy steps before training
+//! (the first rollout sets them), and training the predictor on a random subset of the
+//! transitions.
 
-use burn::module::Module;
+use burn::module::{Module, Param};
 use burn::nn::Linear;
 use burn::tensor::Tensor;
 use burn::tensor::activation::relu;
+
+use crate::env::{FRAME, STACK};
 
 use super::ModelConfig;
 use super::encoder::Encoder;
@@ -35,7 +40,16 @@ pub struct Rnd {
     pub hidden: Linear,
     /// The predictor's output layer `[H → H]`.
     pub out: Linear,
+    /// Running per-pixel mean of the newest frame `[42 · 42]` (no gradient).
+    pub obs_mean: Param<Tensor<1>>,
+    /// Running per-pixel variance `[42 · 42]` (no gradient).
+    pub obs_var: Param<Tensor<1>>,
+    /// Frames the statistics summarise, `[1]` (no gradient).
+    pub obs_count: Param<Tensor<1>>,
 }
+
+/// Whitened inputs are clipped to `±OBS_CLIP` (RND's 5).
+pub const OBS_CLIP: f32 = 5.0;
 
 impl Rnd {
     /// A freshly initialised target and predictor (the target's output columns have unit norm,
@@ -44,11 +58,81 @@ impl Rnd {
         let f = cfg.features();
         let h = cfg.icm_hidden;
         Rnd {
-            target_encoder: Encoder::new(cfg, init),
+            target_encoder: Encoder::with_input(cfg, 1, init),
             target_out: init.linear(f, h, 1.0),
-            encoder: Encoder::new(cfg, init),
+            encoder: Encoder::with_input(cfg, 1, init),
             hidden: init.linear(f, h, 1.0),
             out: init.linear(h, h, 0.01),
+            obs_mean: init.zeros([FRAME * FRAME]),
+            obs_var: init.param(vec![1.0; FRAME * FRAME], [FRAME * FRAME]),
+            obs_count: init.zeros([1]),
+        }
+    }
+
+    /// The networks' input: the newest frame of `[B, 4, 42, 42]` observations, whitened by the
+    /// running statistics and clipped, `[B, 1, 42, 42]`, without autodiff.
+    pub fn input(&self, frames: Tensor<4>) -> Tensor<4> {
+        let b = frames.dims()[0];
+        let px = FRAME * FRAME;
+        let mean = self
+            .obs_mean
+            .val()
+            .detach()
+            .without_autodiff()
+            .reshape([1, px]);
+        let std = self
+            .obs_var
+            .val()
+            .detach()
+            .without_autodiff()
+            .clamp_min(1e-8)
+            .sqrt()
+            .reshape([1, px]);
+        let x = frames
+            .without_autodiff()
+            .narrow(1, STACK - 1, 1)
+            .reshape([b, px]);
+        ((x - mean) / std)
+            .clamp(-OBS_CLIP, OBS_CLIP)
+            .reshape([b, 1, FRAME, FRAME])
+    }
+
+    /// Fold newest frames `x` (`[M, 42 · 42]`, see [`crate::model::obs::unpack_newest`]) into
+    /// the running statistics (Chan et al.'s parallel update of the mean and the population
+    /// variance).
+    pub fn observe(self, x: Tensor<2>) -> Rnd {
+        let m = x.dims()[0];
+        if m == 0 {
+            return self;
+        }
+        let px = FRAME * FRAME;
+        let dev = self.obs_mean.val().device();
+        let x = x.without_autodiff();
+        let bmean = x.clone().mean_dim(0).reshape([px]);
+        let bvar = (x - bmean.clone().reshape([1, px]))
+            .square()
+            .mean_dim(0)
+            .reshape([px]);
+        let plain = |p: &Param<Tensor<1>>| p.val().detach().without_autodiff();
+        let (mean, var, count) = (
+            plain(&self.obs_mean),
+            plain(&self.obs_var),
+            plain(&self.obs_count),
+        );
+        let nb = m as f32;
+        let tot = count.clone().add_scalar(nb);
+        let wb = tot.clone().recip().mul_scalar(nb);
+        let delta = bmean - mean.clone();
+        let new_mean = mean + delta.clone() * wb.clone();
+        // M2 = var_a n_a + var_b n_b + δ² n_a n_b / n, divided by n.
+        let wa = count.clone() / tot.clone();
+        let new_var = var * wa.clone() + bvar * wb.clone() + delta.square() * wa * wb;
+        let param = |t: Tensor<1>| Param::from_tensor(t.to_device(&dev));
+        Rnd {
+            obs_mean: param(new_mean),
+            obs_var: param(new_var),
+            obs_count: param(tot),
+            ..self
         }
     }
 
@@ -57,14 +141,16 @@ impl Rnd {
         self.encoder.num_params() + self.hidden.num_params() + self.out.num_params()
     }
 
-    /// Target features `[B, 4, 42, 42]` → `[B, H]`, without autodiff (a constant for the loss).
+    /// Target features of [`Rnd::input`]s `[B, 1, 42, 42]` → `[B, H]`, without autodiff (a
+    /// constant for the loss).
     pub fn target(&self, x: Tensor<4>, chunk: usize) -> Tensor<2> {
         let enc = self.target_encoder.valid();
         let out = self.target_out.valid();
         out.forward(enc.forward(x.without_autodiff(), chunk))
     }
 
-    /// Predicted features `[B, 4, 42, 42]` → `[B, H]`, with the predictor's graph.
+    /// Predicted features of [`Rnd::input`]s `[B, 1, 42, 42]` → `[B, H]`, with the predictor's
+    /// graph.
     pub fn predict(&self, x: Tensor<4>, chunk: usize) -> Tensor<2> {
         let phi = self.encoder.forward(x, chunk);
         self.out.forward(relu(self.hidden.forward(phi)))

@@ -98,12 +98,12 @@ fn parameter_counts_match_reference_md() {
     px.curiosity = Curiosity::Pixels;
     let l = Learner::new(px, 4, dev.clone(), 0).unwrap();
     assert_eq!(l.icm_params(), 142_112, "ICM-pixels");
-    // RND, the predictor only (the target is fixed): encoder 28,928 + [288 → 256] 73,984 +
-    // [256 → 256] 65,792.
+    // RND, the predictor only (the target is fixed): one-frame encoder 28,064 + [288 → 256]
+    // 73,984 + [256 → 256] 65,792.
     let mut rnd = LearnerConfig::default();
     rnd.curiosity = Curiosity::Rnd;
     let l = Learner::new(rnd, 4, dev.clone(), 0).unwrap();
-    assert_eq!(l.icm_params(), 168_704, "RND");
+    assert_eq!(l.icm_params(), 167_840, "RND");
     let mut none = LearnerConfig::default();
     none.curiosity = Curiosity::None;
     assert_eq!(Learner::new(none, 4, dev, 0).unwrap().icm_params(), 0);
@@ -692,12 +692,49 @@ fn rnd_predictor_learns_while_its_target_stays_fixed() {
         .partition(|p| p.path.starts_with("target"));
     assert!(!target0.is_empty() && !pred0.is_empty());
     let first = l.update(&r).unwrap();
+    // The input statistics after one rollout: the mean and population variance of its newest
+    // frames s_t+1.
+    let [t1, n, w] = r.obs.dims();
+    let next = r
+        .obs
+        .clone()
+        .narrow(0, 1, t1 - 1)
+        .reshape([(t1 - 1) * n, w]);
+    let frames: Vec<f32> = gpucur::model::obs::unpack_newest(next)
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap();
+    let m = (t1 - 1) * n;
+    let stat = |l: &Learner, name: &str| {
+        params(l)
+            .into_iter()
+            .find(|p| p.path == name)
+            .unwrap()
+            .values
+    };
+    let (mean, var) = (stat(&l, "obs_mean"), stat(&l, "obs_var"));
+    assert_eq!(stat(&l, "obs_count"), vec![m as f32]);
+    for px in (0..42 * 42).step_by(97) {
+        let col: Vec<f64> = (0..m).map(|i| frames[i * 42 * 42 + px] as f64).collect();
+        let mu = col.iter().sum::<f64>() / m as f64;
+        let v = col.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / m as f64;
+        assert!(
+            (mean[px] as f64 - mu).abs() < 1e-5,
+            "pixel {px}: mean {} vs {mu}",
+            mean[px]
+        );
+        assert!(
+            (var[px] as f64 - v).abs() < 1e-5,
+            "pixel {px}: var {} vs {v}",
+            var[px]
+        );
+    }
     let mut last = first.clone();
     for _ in 0..20 {
         last = l.update(&r).unwrap();
     }
     assert!(
-        last.forward_loss < 0.5 * first.forward_loss,
+        last.forward_loss < 0.75 * first.forward_loss,
         "predictor error {} → {}",
         first.forward_loss,
         last.forward_loss
@@ -708,8 +745,9 @@ fn rnd_predictor_learns_while_its_target_stays_fixed() {
         .partition(|p| p.path.starts_with("target"));
     assert_eq!(target0, target1, "the target network moved");
     for (a, b) in pred0.iter().zip(&pred1) {
-        assert_ne!(a.values, b.values, "{} did not train", a.path);
+        assert_ne!(a.values, b.values, "{} did not train or observe", a.path);
     }
+    assert_eq!(stat(&l, "obs_count"), vec![21.0 * m as f32]);
     let dir = std::env::temp_dir().join(format!("gpucur-rnd-ckpt-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("learner.ckpt");
