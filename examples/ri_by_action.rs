@@ -55,7 +55,7 @@ fn main() -> anyhow::Result<()> {
     for t in 0..t_len {
         let obs = l.obs_from_bytes(&env.observations()?, n)?;
         let acts: Vec<u32> = if use_policy {
-            let out = l.act(obs.clone(), state, 1000 + t as u64)?;
+            let out = l.act(obs.clone(), state, 1000 * seed as u64 + t as u64)?;
             state = out.state;
             out.actions
                 .into_data()
@@ -105,6 +105,21 @@ fn main() -> anyhow::Result<()> {
         l.pixel_icm().map(|m| m.valid()),
         l.rnd().map(|m| m.valid()),
     );
+    if let Some(rnd) = models.2.as_ref() {
+        // How the whitened inputs look: mean |x| and the share of pixels at the clip.
+        let x = rnd.input(inp.frames.clone().narrow(0, n, t_len * n));
+        let v = x.into_data().try_to_vec::<f32>()?;
+        let clip = gpucur::model::rnd::OBS_CLIP;
+        let mean_abs = v.iter().map(|x| x.abs() as f64).sum::<f64>() / v.len() as f64;
+        let clipped = v.iter().filter(|x| x.abs() >= clip).count() as f64 / v.len() as f64;
+        let sd: Vec<f32> = rnd.obs_var.val().into_data().try_to_vec::<f32>()?;
+        let small = sd.iter().filter(|&&v| v.sqrt() < 0.01).count();
+        println!(
+            "rnd inputs: mean |x| {mean_abs:.3}, {:.2}% at ±{clip}; {small} of {} pixels have σ < 0.01",
+            100.0 * clipped,
+            sd.len()
+        );
+    }
     let net = CuriosityNet::of(models.as_ref(), None);
     let mask = inp.mask.clone();
     let out = curiosity(&net, &lc, inp.frames, n, t_len * n, inp.actions, mask, na);
@@ -125,6 +140,16 @@ fn main() -> anyhow::Result<()> {
     for (k, name) in env.spec().action_names.iter().enumerate() {
         let mean = sum[k] / cnt[k].max(1) as f64;
         println!("  {name:14} {:6} transitions, mean r_i {mean:.6}", cnt[k]);
+    }
+    if std::env::var_os("RI_REFIT").is_some() {
+        // Refit on this one rollout: does the curiosity loss fall on a fixed batch?
+        let mut l = l;
+        for k in 0..30 {
+            let st = l.update(&r)?;
+            if k % 5 == 0 || k == 29 {
+                println!("refit {k}: forward loss {:.4}", st.forward_loss);
+            }
+        }
     }
     Ok(())
 }

@@ -139,6 +139,15 @@ fn unpacking_matches_the_bytes() {
     let got = x.into_data().try_into_vec_as::<f32>().unwrap();
     let want: Vec<f32> = bytes.iter().map(|b| *b as f32 / 255.0).collect();
     assert_eq!(got, want);
+    // RND's input statistics read the newest (last) frame of each observation.
+    let newest = gpucur::model::obs::unpack_newest(packed_from_bytes(&bytes, n, &dev).unwrap());
+    let got = newest.into_data().try_into_vec_as::<f32>().unwrap();
+    let frame = 42 * 42;
+    let want: Vec<f32> = (0..n)
+        .flat_map(|e| &bytes[(e * 4 + 3) * frame..(e * 4 + 4) * frame])
+        .map(|b| *b as f32 / 255.0)
+        .collect();
+    assert_eq!(got, want);
     let err = packed_from_bytes(&bytes[1..], n, &dev)
         .unwrap_err()
         .to_string();
