@@ -7,7 +7,9 @@
 //! ```sh
 //! cargo run --release --example ri_by_action -- CHECKPOINT.bin TASK policy|random [ENVS] [STEPS] [SEED]
 //! ```
-//! CHECKPOINT is a run checkpoint (`RUN/checkpoints/ckpt_*.bin`); prints one line per action.
+//! CHECKPOINT is a run checkpoint (`RUN/checkpoints/ckpt_*.bin`); prints one line per action
+//! (and, for RND, how its whitened inputs look). With `RI_REFIT=1` it then runs 30 updates on
+//! that one rollout and prints the curiosity loss: whether the network can fit it at all.
 use std::path::Path;
 
 use anyhow::{Context, bail};

@@ -5,7 +5,8 @@ use burn::module::Module;
 use burn::nn::conv::Conv2d;
 use burn::tensor::Tensor;
 
-use super::fastconv::{conv3x3s2_elu, conv3x3s2_elu_flat, is_flex};
+use super::fastconv::is_flex;
+use super::fastenc::encoder4;
 use super::init::Init;
 use super::{ModelConfig, elu};
 use crate::env::STACK;
@@ -76,15 +77,15 @@ impl Encoder {
     /// NHWC through the fused CPU layers; features flattened in the same `(c, y, x)` order as
     /// the burn path.
     fn forward_fast(&self, x: Tensor<4>) -> Tensor<2> {
-        let mut h = x.permute([0, 2, 3, 1]);
+        let h = x.permute([0, 2, 3, 1]);
         let bias = |conv: &Conv2d, h: &Tensor<4>| match &conv.bias {
             Some(b) => b.val(),
             None => Tensor::zeros([conv.weight.dims()[0]], &h.device()),
         };
-        let (last, inner) = self.convs.split_last().expect("four convolutions");
-        for conv in inner {
-            h = conv3x3s2_elu(h.clone(), conv.weight.val(), bias(conv, &h));
-        }
-        conv3x3s2_elu_flat(h.clone(), last.weight.val(), bias(last, &h))
+        // All four layers depth-first in one operation (super::fastenc).
+        assert_eq!(self.convs.len(), 4, "the encoder has four convolutions");
+        let w = std::array::from_fn(|l| self.convs[l].weight.val());
+        let b = std::array::from_fn(|l| bias(&self.convs[l], &h));
+        encoder4(h, w, b)
     }
 }

@@ -1,87 +1,33 @@
-//! The encoder's layer, `y = ELU(conv3x3/stride 2/pad 1(x) + b)`, as one custom burn operation
-//! for the Flex (CPU) backend, with its own backward pass.
+//! The pieces of the encoder's layer `y = ELU(conv3x3/stride 2/pad 1(x) + b)` on the Flex (CPU)
+//! backend, which [`super::fastenc`] runs for all four layers as one operation: im2col and
+//! col2im on NHWC activations, the matrix product ([`super::gemm512`]'s AVX-512 kernel where the
+//! CPU has it, else the `gemm` crate, the one burn-flex itself uses), bias + ELU from one
+//! polynomial `exp`, its backward `dz = dy · ELU'(z)` (from the output: `ELU'(z) = 1` where
+//! `y > 0`, else `y + 1`) with the bias sums, the weight-layout map, and the helpers that read
+//! and make Flex tensors in place (shared with [`super::fastlstm`]).
 //!
-//! Why: burn-flex 0.22 runs a convolution as one small matrix product per image and tile
-//! (32 × 288 × 9 for the last layer), its backward as a transposed convolution built the same
-//! way, and ELU as five element-wise passes; on this network that made the whole update about
-//! three times slower than PyTorch on the same two cores. Here a layer is one batched
-//! im2col + GEMM ([`super::gemm512`]'s AVX-512 kernel where the CPU has it, else the `gemm`
-//! crate, the one burn-flex itself uses) over chunks of ~512 output
-//! pixels, bias and ELU fused into the same pass, and the backward is
-//! `dz = dy · ELU'(z)` (from the output: `ELU'(z) = 1` where `y > 0`, else `y + 1`),
-//! `dW = im2colᵀ · dz`, `db = Σ dz`, `dx = col2im(dz · Wᵀ)`. Chunks run in parallel on rayon's
-//! pool; weight-gradient partial sums are added in chunk order, so results do not depend on
-//! the thread count or on scheduling.
+//! Why not burn's ops: burn-flex 0.22 runs a convolution as one small matrix product per image
+//! and tile (32 × 288 × 9 for the last layer), its backward as a transposed convolution built
+//! the same way, and ELU as five element-wise passes; on this network that made the whole
+//! update about three times slower than PyTorch on the same two cores.
 //!
 //! Layout: activations are NHWC (`[B, H, W, C]`). The weights come in burn's `[Cout, Cin, 3, 3]`
-//! layout, so the two paths share parameters and checkpoints; the operation copies them into
-//! the GEMM's `[9 · Cin, Cout]` (rows in `(ky, kx, cin)` order) itself and hands the weight
-//! gradient back in burn's layout (through burn's permute and reshape that copy was a strided
-//! element-by-element gather, 9% of an inference step at 16 envs); `tests/suite/learner.rs` checks that both give the same outputs and
-//! gradients. Other backends (wgpu) use burn's `conv2d`.
+//! layout, so the CPU and wgpu paths share parameters and checkpoints; [`Geom::gemm_weights`]
+//! copies them into the GEMM's `[9 · Cin, Cout]` (rows in `(ky, kx, cin)` order) and
+//! [`Geom::burn_weights`] hands a weight gradient back in burn's layout (through burn's permute
+//! and reshape that copy was a strided element-by-element gather, 9% of an inference step at 16
+//! envs). Other backends (wgpu) use burn's `conv2d`.
 
-use burn::backend::autodiff::Autodiff;
-use burn::backend::autodiff::checkpoint::base::Checkpointer;
-use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
-use burn::backend::autodiff::grads::Gradients;
-use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
-use burn::backend::tensor::FloatTensor;
-use burn::backend::{Backend, Dispatch, Flex, backend_extension};
-use burn::tensor::{Bytes, DType, Device, Shape, Tensor};
+use burn::tensor::{Bytes, DType, Device, Shape};
 use burn_flex::{FlexTensor, Layout};
-use rayon::prelude::*;
-
-/// Output pixels per chunk of work (rows of the im2col matrix). 512 rows of 288 keep a chunk's
-/// im2col (576 KiB) in L2 between its write and the GEMM's read; against 2,048, 8-20% more
-/// update throughput on this project's Xeon (docs/learner.md, "Benchmark").
-const CHUNK_ROWS: usize = 512;
-
-/// The fused layer as a burn backend extension (Flex, and autodiff over Flex).
-#[backend_extension(Flex, Autodiff)]
-pub trait ConvEluOps: Backend {
-    /// `x [B, H, W, Cin]`, `w [Cout, Cin, 3, 3]`, `b [Cout]` → `ELU(conv(x) + b)`
-    /// `[B, Ho, Wo, Cout]`.
-    fn conv3x3s2_elu(
-        x: FloatTensor<Self>,
-        w: FloatTensor<Self>,
-        b: FloatTensor<Self>,
-    ) -> FloatTensor<Self>;
-
-    /// The same layer with its output flattened per image in `(c, y, x)` order,
-    /// `[B, Cout · Ho · Wo]` (the encoder's last layer: the features in the burn path's order,
-    /// without a separate permute and copy).
-    fn conv3x3s2_elu_flat(
-        x: FloatTensor<Self>,
-        w: FloatTensor<Self>,
-        b: FloatTensor<Self>,
-    ) -> FloatTensor<Self>;
-}
 
 /// True when `device` runs on the Flex backend (with or without autodiff).
 pub fn is_flex(device: &Device) -> bool {
     device.clone().without_autodiff() == Device::flex()
 }
 
-/// The fused layer on tensors (`x` NHWC, `w [Cout, Cin, 3, 3]`, `b [Cout]`); Flex devices only.
-pub fn conv3x3s2_elu(x: Tensor<4>, w: Tensor<4>, b: Tensor<1>) -> Tensor<4> {
-    Tensor::from_dispatch(<Dispatch as ConvEluOps>::conv3x3s2_elu(
-        x.into_dispatch(),
-        w.into_dispatch(),
-        b.into_dispatch(),
-    ))
-}
-
-/// [`conv3x3s2_elu`] with the output flattened per image in `(c, y, x)` order, `[B, Cout·Ho·Wo]`.
-pub fn conv3x3s2_elu_flat(x: Tensor<4>, w: Tensor<4>, b: Tensor<1>) -> Tensor<2> {
-    Tensor::from_dispatch(<Dispatch as ConvEluOps>::conv3x3s2_elu_flat(
-        x.into_dispatch(),
-        w.into_dispatch(),
-        b.into_dispatch(),
-    ))
-}
-
 /// Per image, `[P, C]` → `[C, P]` (`P` = pixels): NHWC ↔ the flattened `(c, y, x)` order.
-fn transpose_images(v: &[f32], p: usize, c: usize) -> Vec<f32> {
+pub(super) fn transpose_images(v: &[f32], p: usize, c: usize) -> Vec<f32> {
     let mut out = vec![0.0f32; v.len()];
     for (src, dst) in v.chunks_exact(p * c).zip(out.chunks_exact_mut(p * c)) {
         for i in 0..p {
@@ -94,18 +40,18 @@ fn transpose_images(v: &[f32], p: usize, c: usize) -> Vec<f32> {
 }
 
 #[derive(Debug, Clone, Copy)]
-struct Geom {
-    b: usize,
-    h: usize,
-    w: usize,
-    cin: usize,
-    ho: usize,
-    wo: usize,
-    cout: usize,
+pub(super) struct Geom {
+    pub(super) b: usize,
+    pub(super) h: usize,
+    pub(super) w: usize,
+    pub(super) cin: usize,
+    pub(super) ho: usize,
+    pub(super) wo: usize,
+    pub(super) cout: usize,
 }
 
 impl Geom {
-    fn new(x: &Shape, w: &Shape) -> Geom {
+    pub(super) fn new(x: &Shape, w: &Shape) -> Geom {
         let d = x.as_slice();
         let wd = w.as_slice();
         assert_eq!(d.len(), 4, "conv3x3s2_elu: x must be [B, H, W, C]");
@@ -125,11 +71,11 @@ impl Geom {
         }
     }
     /// Burn's `[Cout, Cin, 3, 3]` weights → the GEMM's `[9 Cin, Cout]`.
-    fn gemm_weights(&self, w: &[f32]) -> Vec<f32> {
+    pub(super) fn gemm_weights(&self, w: &[f32]) -> Vec<f32> {
         self.permute_weights(w, true)
     }
     /// A `[9 Cin, Cout]` weight gradient → burn's `[Cout, Cin, 3, 3]`.
-    fn burn_weights(&self, dw: &[f32]) -> Vec<f32> {
+    pub(super) fn burn_weights(&self, dw: &[f32]) -> Vec<f32> {
         self.permute_weights(dw, false)
     }
     /// The one index map between the two weight layouts, read one way or the other.
@@ -150,15 +96,11 @@ impl Geom {
         }
         out
     }
-    fn k(&self) -> usize {
+    pub(super) fn k(&self) -> usize {
         9 * self.cin
     }
-    fn pix(&self) -> usize {
+    pub(super) fn pix(&self) -> usize {
         self.ho * self.wo
-    }
-    /// Images per chunk.
-    fn images_per_chunk(&self) -> usize {
-        (CHUNK_ROWS / self.pix()).max(1)
     }
 }
 
@@ -190,7 +132,7 @@ pub(super) fn flex_tensor(data: Vec<f32>, shape: Vec<usize>) -> FlexTensor {
 }
 
 /// Rows `[nb · Ho · Wo, 9 Cin]` of the im2col matrix for images `b0 .. b0 + nb`.
-fn im2col(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut [f32]) {
+pub(super) fn im2col(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut [f32]) {
     assert_eq!(cols.len(), nb * g.pix() * g.k());
     assert!(x.len() >= (b0 + nb) * g.h * g.w * g.cin);
     // Fixed channel counts let the per-tap copies compile to a few vector moves; with AVX-512
@@ -283,7 +225,7 @@ unsafe fn im2col_body<const C: usize>(
 
 /// Add the rows of `cols` (`[nb · Ho · Wo, 9 Cin]`) back into `dx`, the images of one chunk
 /// (`[nb, H, W, Cin]`, local image indices).
-fn col2im(cols: &[f32], g: &Geom, nb: usize, dx: &mut [f32]) {
+pub(super) fn col2im(cols: &[f32], g: &Geom, nb: usize, dx: &mut [f32]) {
     match g.cin {
         4 => col2im_body(cols, g, nb, dx, 4, add_c::<12>),
         16 => col2im_body(cols, g, nb, dx, 16, add_c::<48>),
@@ -385,7 +327,7 @@ pub(super) fn matmul(
 /// # Safety
 /// `dst` must be valid for writes of `m × n` elements and not alias `lhs` or `rhs`.
 #[allow(clippy::too_many_arguments)]
-unsafe fn matmul_into(
+pub(super) unsafe fn matmul_into(
     m: usize,
     n: usize,
     k: usize,
@@ -441,7 +383,11 @@ thread_local! {
 }
 
 /// Run `f` on this thread's two scratch buffers of `a` and `b` elements (contents unspecified).
-fn with_scratch<R>(a: usize, b: usize, f: impl FnOnce(&mut [f32], &mut [f32]) -> R) -> R {
+pub(super) fn with_scratch<R>(
+    a: usize,
+    b: usize,
+    f: impl FnOnce(&mut [f32], &mut [f32]) -> R,
+) -> R {
     SCRATCH.with(|s| {
         let (va, vb) = &mut *s.borrow_mut();
         if va.len() < a {
@@ -468,18 +414,6 @@ pub(super) unsafe fn assume_init(v: Vec<std::mem::MaybeUninit<f32>>) -> Vec<f32>
     let mut v = std::mem::ManuallyDrop::new(v);
     // SAFETY: the caller wrote every element; MaybeUninit<f32> and f32 have the same layout.
     unsafe { Vec::from_raw_parts(v.as_mut_ptr().cast::<f32>(), v.len(), v.capacity()) }
-}
-
-/// A `Vec<f32>` of `n` elements whose every element `fill` writes exactly once, without
-/// zeroing it first. `fill` gets disjoint chunks of `chunk` elements (the last one shorter)
-/// with their index and must write all of each chunk through the given pointer.
-fn filled_vec(n: usize, chunk: usize, fill: impl Fn(usize, *mut f32, usize) + Sync) -> Vec<f32> {
-    let mut v = uninit_vec(n);
-    v.par_chunks_mut(chunk.max(1))
-        .enumerate()
-        .for_each(|(i, c)| fill(i, c.as_mut_ptr().cast::<f32>(), c.len()));
-    // SAFETY: `fill` wrote every element.
-    unsafe { assume_init(v) }
 }
 
 /// `exp(z) = 2^n · (1 + r · q(r))` for `z <= 0`, returned as `(2^n, r · q(r))`, without a
@@ -529,7 +463,7 @@ fn expm1_nonpositive(z: f32) -> f32 {
 
 /// `y ← ELU(y + b)` over rows of `b.len()` values, 8 lanes wide where the CPU has AVX2
 /// (detected at run time; the generic build targets SSE2).
-fn bias_elu(y: &mut [f32], bias: &[f32]) {
+pub(super) fn bias_elu(y: &mut [f32], bias: &[f32]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
         // SAFETY: the CPU supports the features the function is compiled for.
@@ -582,29 +516,10 @@ unsafe fn bias_elu_avx512(y: &mut [f32], bias: &[f32]) {
     bias_elu_generic(y, bias);
 }
 
-/// Forward on plain slices: `y = ELU(im2col(x) · w + b)`.
-fn forward(x: &[f32], w: &[f32], bias: &[f32], g: &Geom) -> Vec<f32> {
-    let ipc = g.images_per_chunk();
-    let per_image = g.pix() * g.cout;
-    filled_vec(g.b * per_image, ipc * per_image, |c, yc, len| {
-        let b0 = c * ipc;
-        let nb = len / per_image;
-        let rows = nb * g.pix();
-        with_scratch(rows * g.k(), 0, |cols, _| {
-            im2col(x, g, b0, nb, cols);
-            // SAFETY: `yc` is this chunk's `rows × cout` elements, written in full here.
-            unsafe { matmul_into(rows, g.cout, g.k(), yc, cols, g.k(), 1, w, g.cout, 1) };
-        });
-        // SAFETY: the product above initialised all `len` elements.
-        let yc = unsafe { std::slice::from_raw_parts_mut(yc, len) };
-        bias_elu(yc, bias);
-    })
-}
-
 /// `dz = dy · ELU'(z)`, with `ELU'(z) = 1` where `y > 0`, else `y + 1` (= `exp(z)`); and
 /// `db += Σ_rows dz` over rows of `db.len()` values. AVX-512 where the CPU has it (the generic
 /// build targets SSE2).
-fn elu_grad_and_bias(y: &[f32], dy: &[f32], dz: &mut [f32], db: Option<&mut [f32]>) {
+pub(super) fn elu_grad_and_bias(y: &[f32], dy: &[f32], dz: &mut [f32], db: Option<&mut [f32]>) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
         // SAFETY: the CPU supports the features the function is compiled for.
@@ -634,109 +549,6 @@ fn elu_grad_and_bias_body(y: &[f32], dy: &[f32], dz: &mut [f32], db: Option<&mut
     }
 }
 
-/// The weight and bias gradients, `dW = im2col(x)ᵀ · dz` and `db = Σ_rows dz`.
-type WeightGrads = (Vec<f32>, Vec<f32>);
-
-/// The layer's backward from `dy`, one pass per chunk of images: `dz` (into scratch), the
-/// chunk's partial `dW`/`db` when `want_w`, and its images of `dx = col2im(dz · Wᵀ)` when
-/// `want_x`. Partial weight gradients are added in chunk order, so the sums do not depend on
-/// the thread count or on scheduling; `dx` is zeroed chunk by chunk, on the thread that then
-/// adds into it.
-fn backward(
-    x: &[f32],
-    w: &[f32],
-    y: &[f32],
-    dy: &[f32],
-    g: &Geom,
-    want_w: bool,
-    want_x: bool,
-) -> (Option<WeightGrads>, Option<Vec<f32>>) {
-    let ipc = g.images_per_chunk();
-    let (k, cout) = (g.k(), g.cout);
-    let (img, per_out) = (g.h * g.w * g.cin, g.pix() * cout);
-    let chunk = |c: usize, dxc: Option<&mut [f32]>| -> Option<WeightGrads> {
-        let b0 = c * ipc;
-        let nb = ipc.min(g.b - b0);
-        let rows = nb * g.pix();
-        let span = b0 * per_out..(b0 + nb) * per_out;
-        with_scratch(rows * k, rows * cout, |cols, dz| {
-            let mut db = vec![0.0f32; if want_w { cout } else { 0 }];
-            let db_sums = want_w.then_some(&mut db[..]);
-            elu_grad_and_bias(&y[span.clone()], &dy[span], dz, db_sums);
-            let partial = want_w.then(|| {
-                let mut dw = vec![0.0f32; k * cout];
-                im2col(x, g, b0, nb, cols);
-                // colsᵀ [k × rows]: element (i, r) is cols[r * k + i].
-                matmul(k, cout, rows, &mut dw, cols, 1, k, dz, cout, 1);
-                (dw, db)
-            });
-            if let Some(dxc) = dxc {
-                // Wᵀ [cout × k]: element (c, i) is w[i * cout + c].
-                matmul(rows, k, cout, cols, dz, cout, 1, w, 1, cout);
-                col2im(cols, g, nb, dxc);
-            }
-            partial
-        })
-    };
-    let (partials, dx): (Vec<Option<WeightGrads>>, _) = if want_x {
-        let mut dx = uninit_vec(g.b * img);
-        let partials = dx
-            .par_chunks_mut(ipc * img)
-            .enumerate()
-            .map(|(c, d)| {
-                // SAFETY: zeroing initialises the chunk; MaybeUninit<f32> and f32 share layout.
-                let d = unsafe {
-                    std::ptr::write_bytes(d.as_mut_ptr(), 0, d.len());
-                    std::slice::from_raw_parts_mut(d.as_mut_ptr().cast::<f32>(), d.len())
-                };
-                chunk(c, Some(d))
-            })
-            .collect();
-        // SAFETY: every chunk was zeroed above.
-        (partials, Some(unsafe { assume_init(dx) }))
-    } else {
-        let chunks = g.b.div_ceil(ipc);
-        (
-            (0..chunks)
-                .into_par_iter()
-                .map(|c| chunk(c, None))
-                .collect(),
-            None,
-        )
-    };
-    let wg = want_w.then(|| {
-        let mut dw = vec![0.0f32; k * cout];
-        let mut db = vec![0.0f32; cout];
-        for (pw, pb) in partials.into_iter().flatten() {
-            for (s, v) in dw.iter_mut().zip(&pw) {
-                *s += v;
-            }
-            for (s, v) in db.iter_mut().zip(&pb) {
-                *s += v;
-            }
-        }
-        (dw, db)
-    });
-    (wg, dx)
-}
-
-impl ConvEluOps for Flex {
-    fn conv3x3s2_elu(x: FlexTensor, w: FlexTensor, b: FlexTensor) -> FlexTensor {
-        let (x, w, b) = (contiguous(&x), contiguous(&w), contiguous(&b));
-        let g = Geom::new(x.layout().shape(), w.layout().shape());
-        let y = forward(slice(&x), &g.gemm_weights(slice(&w)), slice(&b), &g);
-        flex_tensor(y, vec![g.b, g.ho, g.wo, g.cout])
-    }
-
-    fn conv3x3s2_elu_flat(x: FlexTensor, w: FlexTensor, b: FlexTensor) -> FlexTensor {
-        let (x, w, b) = (contiguous(&x), contiguous(&w), contiguous(&b));
-        let g = Geom::new(x.layout().shape(), w.layout().shape());
-        let y = forward(slice(&x), &g.gemm_weights(slice(&w)), slice(&b), &g);
-        let flat = transpose_images(&y, g.pix(), g.cout);
-        flex_tensor(flat, vec![g.b, g.cout * g.pix()])
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::{exp_nonpositive, expm1_nonpositive};
@@ -762,104 +574,5 @@ mod tests {
         assert!(worst_m1 < 3e-7, "expm1: worst relative error {worst_m1}");
         assert_eq!(expm1_nonpositive(0.0), 0.0);
         assert!(exp_nonpositive(-200.0) < 1e-37);
-    }
-}
-
-/// `flat`: the output was flattened in `(c, y, x)` order ([`conv3x3s2_elu_flat`]).
-#[derive(Debug)]
-struct ConvEluBackward {
-    flat: bool,
-}
-
-impl Backward<Flex, 3> for ConvEluBackward {
-    /// Input and output (contiguous Flex tensors), the weights in the GEMM's layout, the shapes.
-    type State = (FlexTensor, FlexTensor, Vec<f32>, Geom);
-
-    fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _: &mut Checkpointer) {
-        let [node_x, node_w, node_b] = ops.parents;
-        let dy = contiguous(&grads.consume::<Flex>(&ops.node));
-        let (x, y, w, g) = ops.state;
-        // The flattened output's gradient back in NHWC (`[C, P]` → `[P, C]` per image).
-        let dy_nhwc;
-        let dy = if self.flat {
-            dy_nhwc = transpose_images(slice(&dy), g.cout, g.pix());
-            &dy_nhwc[..]
-        } else {
-            slice(&dy)
-        };
-        let want_w = node_w.is_some() || node_b.is_some();
-        let (wg, dx) = backward(slice(&x), &w, slice(&y), dy, &g, want_w, node_x.is_some());
-        if let Some((dw, db)) = wg {
-            if let Some(node) = node_w {
-                let dw = g.burn_weights(&dw);
-                grads.register::<Flex>(node.id, flex_tensor(dw, vec![g.cout, g.cin, 3, 3]));
-            }
-            if let Some(node) = node_b {
-                grads.register::<Flex>(node.id, flex_tensor(db, vec![g.cout]));
-            }
-        }
-        if let (Some(node), Some(dx)) = (node_x, dx) {
-            grads.register::<Flex>(node.id, flex_tensor(dx, vec![g.b, g.h, g.w, g.cin]));
-        }
-    }
-}
-
-impl<C: CheckpointStrategy> ConvEluOps for Autodiff<Flex, C> {
-    fn conv3x3s2_elu(
-        x: FloatTensor<Self>,
-        w: FloatTensor<Self>,
-        b: FloatTensor<Self>,
-    ) -> FloatTensor<Self> {
-        tracked::<C>(x, w, b, false)
-    }
-
-    fn conv3x3s2_elu_flat(
-        x: FloatTensor<Self>,
-        w: FloatTensor<Self>,
-        b: FloatTensor<Self>,
-    ) -> FloatTensor<Self> {
-        tracked::<C>(x, w, b, true)
-    }
-}
-
-/// The layer under autodiff: the forward keeps the input, the NHWC output and the GEMM-layout
-/// weights for [`ConvEluBackward`].
-fn tracked<C: CheckpointStrategy>(
-    x: FloatTensor<Autodiff<Flex, C>>,
-    w: FloatTensor<Autodiff<Flex, C>>,
-    b: FloatTensor<Autodiff<Flex, C>>,
-    flat: bool,
-) -> FloatTensor<Autodiff<Flex, C>> {
-    match (ConvEluBackward { flat })
-        .prepare::<C>([x.node(), w.node(), b.node()])
-        .compute_bound()
-        .stateful()
-    {
-        OpsKind::Tracked(prep) => {
-            let xc = contiguous(x.primitive());
-            let wc = contiguous(w.primitive());
-            let bc = contiguous(b.primitive());
-            let g = Geom::new(xc.layout().shape(), wc.layout().shape());
-            let wk = g.gemm_weights(slice(&wc));
-            let y = forward(slice(&xc), &wk, slice(&bc), &g);
-            let out = flat.then(|| {
-                flex_tensor(
-                    transpose_images(&y, g.pix(), g.cout),
-                    vec![g.b, g.cout * g.pix()],
-                )
-            });
-            // The NHWC output is both the result and the state (shared storage) unless flat.
-            let y = flex_tensor(y, vec![g.b, g.ho, g.wo, g.cout]);
-            let out = out.unwrap_or_else(|| y.clone());
-            prep.finish((xc, y, wk, g), out)
-        }
-        OpsKind::UnTracked(prep) => {
-            let (x, w, b) = (x.into_primitive(), w.into_primitive(), b.into_primitive());
-            prep.finish(if flat {
-                <Flex as ConvEluOps>::conv3x3s2_elu_flat(x, w, b)
-            } else {
-                <Flex as ConvEluOps>::conv3x3s2_elu(x, w, b)
-            })
-        }
     }
 }

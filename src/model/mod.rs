@@ -15,6 +15,7 @@ use burn::tensor::Tensor;
 
 pub mod encoder;
 pub mod fastconv;
+pub mod fastenc;
 pub mod fastlstm;
 #[cfg(target_arch = "x86_64")]
 pub mod gemm512;
