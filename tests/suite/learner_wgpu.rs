@@ -121,6 +121,14 @@ fn wgpu_ppo_update_matches_flex() {
     update_matches(cfg);
 }
 
+/// The same for RND (its input statistics, whitening and one-frame networks) under A2C.
+#[test]
+fn wgpu_rnd_update_matches_flex() {
+    let mut cfg = small_cfg(Curiosity::Rnd, PolicyKind::Ff);
+    cfg.model.channels = 4;
+    update_matches(cfg);
+}
+
 fn update_matches(cfg: LearnerConfig) {
     let mut flex = Learner::new(cfg.clone(), 4, Device::flex(), 6).unwrap();
     let mut wgpu = Learner::new(cfg, 4, wgpu_device(), 6).unwrap();
