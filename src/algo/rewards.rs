@@ -162,6 +162,23 @@ pub struct CuriosityOut {
     pub correct: Tensor<1>,
 }
 
+impl CuriosityOut {
+    /// A model without an inverse part (ICM-pixels, RND): its masked per-row prediction error
+    /// `err` `[B]` is the loss (summed) and, times `eta`, the reward; the inverse terms are
+    /// zeros on `dev`.
+    fn of_error(err: Tensor<1>, eta: f32, dev: &burn::tensor::Device) -> CuriosityOut {
+        let zero = Tensor::<1>::zeros([1], dev);
+        let fwd = total_sum(err.clone());
+        CuriosityOut {
+            reward: err.detach().without_autodiff().mul_scalar(eta),
+            loss: Some(fwd.clone()),
+            inverse: zero.clone(),
+            forward: fwd.detach(),
+            correct: zero,
+        }
+    }
+}
+
 /// Intrinsic rewards and curiosity losses for `b` transitions: `frames` `[R, 4, 42, 42]` (see
 /// the module docs for the layout), `actions` `[b]`, `mask` `[b]` (1.0 for transitions inside
 /// an episode; the others get no loss and no reward).
@@ -206,27 +223,13 @@ pub fn curiosity(
                 .encoder
                 .forward(frames.narrow(0, 0, b), cfg.encoder_chunk);
             let err = pixel_error(px.predict(phi_t, onehot()), frames_n) * mask;
-            let fwd = total_sum(err.clone());
-            CuriosityOut {
-                reward: err.detach().without_autodiff().mul_scalar(cfg.eta),
-                loss: Some(fwd.clone()),
-                inverse: zero(),
-                forward: fwd.detach(),
-                correct: zero(),
-            }
+            CuriosityOut::of_error(err, cfg.eta, &dev)
         }
         CuriosityNet::Rnd(rnd) => {
             let x = rnd.input(frames.narrow(0, next, b));
             let target = rnd.target(x.clone(), cfg.encoder_chunk);
             let err = forward_error(rnd.predict(x, cfg.encoder_chunk), target) * mask;
-            let fwd = total_sum(err.clone());
-            CuriosityOut {
-                reward: err.detach().without_autodiff().mul_scalar(cfg.eta),
-                loss: Some(fwd.clone()),
-                inverse: zero(),
-                forward: fwd.detach(),
-                correct: zero(),
-            }
+            CuriosityOut::of_error(err, cfg.eta, &dev)
         }
         CuriosityNet::Noise(noise) => CuriosityOut {
             reward: noise.clone(),

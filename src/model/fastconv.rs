@@ -230,13 +230,25 @@ pub(super) fn col2im(cols: &[f32], g: &Geom, nb: usize, dx: &mut [f32]) {
         4 => col2im_body(cols, g, nb, dx, 4, add_c::<12>),
         16 => col2im_body(cols, g, nb, dx, 16, add_c::<48>),
         32 => col2im_body(cols, g, nb, dx, 32, add_c::<96>),
-        c => col2im_body(cols, g, nb, dx, c, |d, s| {
-            for (d, v) in d.iter_mut().zip(s) {
-                *d += v;
-            }
-        }),
+        c => col2im_body(cols, g, nb, dx, c, add_into),
     }
 }
+
+/// `d += s`, element by element.
+#[inline(always)]
+pub(super) fn add_into(d: &mut [f32], s: &[f32]) {
+    for (d, v) in d.iter_mut().zip(s) {
+        *d += v;
+    }
+}
+
+/// Raw pointer into one output buffer, shared by parallel chunks of work that each write only
+/// their own disjoint part of it (shared with [`super::fastlstm`] and [`super::fastenc`]).
+#[derive(Clone, Copy)]
+pub(super) struct Out(pub(super) *mut f32);
+// SAFETY: every user writes disjoint parts of the buffer from its chunks.
+unsafe impl Send for Out {}
+unsafe impl Sync for Out {}
 
 /// `d += s` over one kernel row's taps; `N` is three taps (`3 · cin`), the length of all but
 /// the edge rows.
@@ -249,9 +261,7 @@ fn add_c<const N: usize>(d: &mut [f32], s: &[f32]) {
             d[i] += s[i];
         }
     } else {
-        for (d, v) in d.iter_mut().zip(s) {
-            *d += v;
-        }
+        add_into(d, s);
     }
 }
 

@@ -36,8 +36,8 @@ use burn_flex::FlexTensor;
 use rayon::prelude::*;
 
 use super::fastconv::{
-    Geom, assume_init, bias_elu, col2im, contiguous, elu_grad_and_bias, flex_tensor, im2col,
-    matmul, matmul_into, slice, transpose_images, uninit_vec, with_scratch,
+    Geom, Out, add_into, assume_init, bias_elu, col2im, contiguous, elu_grad_and_bias, flex_tensor,
+    im2col, matmul, matmul_into, slice, transpose_images, uninit_vec, with_scratch,
 };
 
 /// Images per chunk of work: at 32 channels a chunk's activations, gradients and im2col
@@ -81,22 +81,12 @@ pub fn encoder4(x: Tensor<4>, w: [Tensor<4>; 4], b: [Tensor<1>; 4]) -> Tensor<2>
     ))
 }
 
-/// Raw pointer shared by the chunks; each chunk writes only its own images.
-#[derive(Clone, Copy)]
-struct Out(*mut f32);
-// SAFETY: the chunks write disjoint images (see `forward` and `backward`).
-unsafe impl Send for Out {}
-unsafe impl Sync for Out {}
-
 /// The layers' shapes and parameters in the GEMM's layout.
 #[derive(Debug)]
 struct Layers {
     g: [Geom; 4],
     /// `[9 Cin, Cout]` per layer.
     w: [Vec<f32>; 4],
-    /// Its transpose `[Cout, 9 Cin]`, row-major, so the input-gradient product reads it in
-    /// place instead of packing it per chunk (that packing was 4% of an update).
-    wt: [Vec<f32>; 4],
     b: [Vec<f32>; 4],
 }
 
@@ -114,23 +104,24 @@ impl Layers {
             shape = Shape::from(vec![g.b, g.ho, g.wo, g.cout]);
             g
         });
-        let w: [Vec<f32>; 4] = std::array::from_fn(|l| g[l].gemm_weights(slice(w[l])));
-        let wt = std::array::from_fn(|l| {
-            let (k, c) = (g[l].k(), g[l].cout);
-            let mut t = vec![0.0f32; k * c];
-            for i in 0..k {
-                for j in 0..c {
-                    t[j * k + i] = w[l][i * c + j];
-                }
-            }
-            t
-        });
         Layers {
-            w,
-            wt,
+            w: std::array::from_fn(|l| g[l].gemm_weights(slice(w[l]))),
             b: std::array::from_fn(|l| slice(b[l]).to_vec()),
             g,
         }
+    }
+    /// Layer `l`'s weights transposed, `[Cout, 9 Cin]` row-major: the input-gradient product
+    /// reads them in place instead of packing them per chunk (that packing was 4% of an
+    /// update). Made once per backward pass; inference never needs it.
+    fn transposed(&self, l: usize) -> Vec<f32> {
+        let (k, c) = (self.g[l].k(), self.g[l].cout);
+        let mut t = vec![0.0f32; k * c];
+        for i in 0..k {
+            for j in 0..c {
+                t[j * k + i] = self.w[l][i * c + j];
+            }
+        }
+        t
     }
     /// Floats per image of layer `l`'s input and output.
     fn in_img(&self, l: usize) -> usize {
@@ -208,6 +199,7 @@ fn backward(
     let groups = GROUPS.min(chunks).max(1);
     let mut dx = want_x.then(|| uninit_vec(n * ly.in_img(0)));
     let dx_out = dx.as_mut().map(|v| Out(v.as_mut_ptr().cast::<f32>()));
+    let wt: [Vec<f32>; 4] = std::array::from_fn(|l| ly.transposed(l));
     let zeros = || -> LayerGrads {
         std::array::from_fn(|l| {
             let g = &ly.g[l];
@@ -244,15 +236,11 @@ fn backward(
                             let mut dw = vec![0.0f32; k * g.cout];
                             // colsᵀ [k × rows]: element (i, r) is cols[r * k + i].
                             matmul(k, g.cout, rows, &mut dw, cols, 1, k, &dz, g.cout, 1);
-                            for (s, v) in acc[l].0.iter_mut().zip(&dw) {
-                                *s += v;
-                            }
-                            for (s, v) in acc[l].1.iter_mut().zip(&db) {
-                                *s += v;
-                            }
+                            add_into(&mut acc[l].0, &dw);
+                            add_into(&mut acc[l].1, &db);
                         }
                         if l > 0 || want_x {
-                            matmul(rows, k, g.cout, cols, &dz, g.cout, 1, &ly.wt[l], k, 1);
+                            matmul(rows, k, g.cout, cols, &dz, g.cout, 1, &wt[l], k, 1);
                             let mut dxc = vec![0.0f32; nb * ly.in_img(l)];
                             col2im(cols, g, nb, &mut dxc);
                             if l > 0 {
@@ -279,12 +267,8 @@ fn backward(
         let mut total = zeros();
         for p in partials {
             for (t, q) in total.iter_mut().zip(p) {
-                for (s, v) in t.0.iter_mut().zip(&q.0) {
-                    *s += v;
-                }
-                for (s, v) in t.1.iter_mut().zip(&q.1) {
-                    *s += v;
-                }
+                add_into(&mut t.0, &q.0);
+                add_into(&mut t.1, &q.1);
             }
         }
         total

@@ -34,7 +34,7 @@ use burn::tensor::Tensor;
 use burn_flex::FlexTensor;
 use rayon::prelude::*;
 
-use super::fastconv::{contiguous, exp_parts, flex_tensor, matmul, slice};
+use super::fastconv::{Out, contiguous, exp_parts, flex_tensor, matmul, slice};
 
 /// The fused recurrence as a burn backend extension (Flex, and autodiff over Flex).
 #[backend_extension(Flex, Autodiff)]
@@ -121,13 +121,6 @@ impl Dims {
         self.n.div_ceil(rayon::current_num_threads().max(1)).max(1)
     }
 }
-
-/// Raw pointer shared by the env chunks; each chunk writes only its own rows.
-#[derive(Clone, Copy)]
-struct Out(*mut f32);
-// SAFETY: the chunks write disjoint rows (see `forward` and `backward`).
-unsafe impl Send for Out {}
-unsafe impl Sync for Out {}
 
 /// What the backward pass needs from the forward one.
 #[derive(Debug)]
