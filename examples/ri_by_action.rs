@@ -8,14 +8,19 @@
 //! cargo run --release --example ri_by_action -- CHECKPOINT.bin TASK policy|random [ENVS] [STEPS] [SEED]
 //! ```
 //! CHECKPOINT is a run checkpoint (`RUN/checkpoints/ckpt_*.bin`); prints one line per action
-//! (and, for RND, how its whitened inputs look). With `RI_REFIT=1` it then runs 30 updates on
+//! (and, for RND, how its whitened inputs look). A run with the episodic bonus is scored with
+//! it, as it trained (from an empty memory: the envs start new episodes); `RI_RECENT=N` scores it
+//! with `--episodic-recent N` instead. With `RI_REFIT=1` it then runs 30 updates on
 //! that one rollout and prints the curiosity loss: whether the network can fit it at all.
 use std::path::Path;
 
 use anyhow::{Context, bail};
 use burn::module::Module;
 use burn::tensor::{Device, Int, Tensor, TensorData};
-use gpucur::algo::rewards::{ChunkInputs, CuriosityNet, Envs, Episodes, OwnedModels, curiosity};
+use gpucur::algo::episodic::{Episodic, EpisodicMemory};
+use gpucur::algo::rewards::{
+    ChunkInputs, CuriosityNet, Envs, Episodes, OwnedModels, curiosity, episodic_bonus,
+};
 use gpucur::env::{EnvConfig, make_env};
 use gpucur::gpu::Backend;
 use gpucur::learner::RolloutBuilder;
@@ -125,7 +130,31 @@ fn main() -> anyhow::Result<()> {
     let net = CuriosityNet::of(models.as_ref(), None);
     let mask = inp.mask.clone();
     let out = curiosity(&net, &lc, inp.frames, n, t_len * n, inp.actions, mask, na);
-    let rw = out.reward.into_data().try_to_vec::<f32>()?;
+    // With the episodic bonus, the reward the run trained on: the bonus (`only`) or the
+    // curiosity reward times it (`product`), from an empty memory (the envs were just reset).
+    let rw = match (lc.episodic, out.embed) {
+        (Episodic::Off, _) | (_, None) => out.reward,
+        (mode, Some(embed)) => {
+            let mut mem = EpisodicMemory::default();
+            let ended = ep.ended.clone();
+            let recent = std::env::var("RI_RECENT")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(lc.episodic_recent);
+            let bonus = episodic_bonus(&mut mem, lc.episodic_k, recent, vec![embed], &ended)?
+                .reshape([t_len * n]);
+            println!(
+                "episodic {mode}: running mean k-NN distance {:.4} after this rollout",
+                mem.mean_d2
+            );
+            if mode == Episodic::Only {
+                bonus
+            } else {
+                out.reward * bonus
+            }
+        }
+    };
+    let rw = rw.into_data().try_to_vec::<f32>()?;
     let mask = inp.mask.into_data().try_to_vec::<f32>()?;
     let (mut sum, mut cnt) = (vec![0f64; na], vec![0usize; na]);
     for (i, (&r, &m)) in rw.iter().zip(&mask).enumerate() {

@@ -290,6 +290,18 @@ pub struct LearnerArgs {
     /// Discount of the non-episodic intrinsic return [0.99].
     #[arg(long, allow_negative_numbers = true)]
     pub gamma_int: Option<f32>,
+    /// Episodic novelty bonus (NGU) over the ICM's features or RND's target features: off,
+    /// only (r_i is the bonus) or product (the curiosity reward times the bonus); PPO with
+    /// --curiosity icm or rnd only [off].
+    #[arg(long, value_enum)]
+    pub episodic: Option<gpucur::algo::episodic::Episodic>,
+    /// Neighbours the episodic bonus counts [10].
+    #[arg(long)]
+    pub episodic_k: Option<usize>,
+    /// The episodic bonus compares a view with those of at least this many steps ago (0: the
+    /// whole episode, as NGU) [0].
+    #[arg(long)]
+    pub episodic_recent: Option<usize>,
     /// Adam learning rate [preset: 1e-4 reference, 1e-3 paper].
     #[arg(long, allow_negative_numbers = true)]
     pub lr: Option<f64>,

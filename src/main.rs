@@ -135,7 +135,10 @@ fn learner_config(a: &cli::LearnerArgs, env: EnvKind) -> Result<gpucur::algo::Le
         ext_coef,
         int_coef,
         int_episodic,
-        gamma_int
+        gamma_int,
+        episodic,
+        episodic_k,
+        episodic_recent
     );
     macro_rules! set_model {
         ($($f:ident),*) => { $( if let Some(v) = a.$f { c.model.$f = v; } )* };

@@ -232,6 +232,15 @@ pub struct LearnerConfig {
     /// Discount of the intrinsic return (and of its normaliser's running sum) when it is
     /// non-episodic [0.99].
     pub gamma_int: f32,
+    /// The episodic novelty bonus ([`crate::algo::episodic`]) over the ICM's features or RND's
+    /// target features: `off`, `only` (`r_i` is the bonus) or `product` (`r_i` is the curiosity
+    /// reward times the bonus); PPO with `curiosity = icm` or `rnd` only [off].
+    pub episodic: crate::algo::episodic::Episodic,
+    /// Neighbours the episodic bonus counts [10].
+    pub episodic_k: usize,
+    /// The episodic bonus looks for neighbours among the views of at least this many steps
+    /// ago (0: all of the episode, as NGU) [0].
+    pub episodic_recent: usize,
     /// Frames per convolution call in the encoders; 0: all at once [0].
     pub encoder_chunk: usize,
     /// Envs per forward/backward pass of an update (gradients are accumulated, the result is
@@ -301,6 +310,9 @@ impl LearnerConfig {
             int_coef: 1.0,
             int_episodic: true,
             gamma_int: 0.99,
+            episodic: crate::algo::episodic::Episodic::Off,
+            episodic_k: 10,
+            episodic_recent: 0,
         };
         match preset {
             Preset::Reference | Preset::Paper => base,
@@ -459,6 +471,30 @@ impl LearnerConfig {
                 },
                 self.algo
             ));
+        }
+        if self.episodic != crate::algo::episodic::Episodic::Off {
+            if self.algo != Algo::Ppo || !matches!(self.curiosity, Curiosity::Icm | Curiosity::Rnd)
+            {
+                return bad(format!(
+                    "episodic {} needs algo ppo and curiosity icm or rnd (its embedding is the \
+                     ICM's features or RND's target features, computed once per rollout), got \
+                     algo {} and curiosity {}",
+                    self.episodic, self.algo, self.curiosity
+                ));
+            }
+            if self.episodic_recent >= crate::algo::episodic::CAPACITY {
+                return bad(format!(
+                    "episodic_recent must be below the memory's {} entries, got {}",
+                    crate::algo::episodic::CAPACITY,
+                    self.episodic_recent
+                ));
+            }
+            if self.episodic_k == 0 || self.episodic_k > 1024 {
+                return bad(format!(
+                    "episodic_k must be in 1..=1024, got {}",
+                    self.episodic_k
+                ));
+            }
         }
         let m = &self.model;
         for (name, v) in [

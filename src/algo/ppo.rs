@@ -19,10 +19,11 @@ use burn::tensor::{DType, Int, Tensor, TensorData};
 
 use crate::algo::a2c::{check_finite, env_chunk};
 use crate::algo::adam::Grads;
+use crate::algo::episodic::Episodic;
 use crate::algo::losses::{log_prob, ppo_sums, value_sum};
 use crate::algo::rewards::{
     ChunkInputs, CuriosityNet, Envs, Episodes, Sums, Targets, ValueTarget, col, curiosity,
-    observe_intrinsic, targets,
+    episodic_bonus, observe_intrinsic, targets,
 };
 use crate::env::rng::{rng_key, rng_u32};
 use crate::error::Result;
@@ -84,6 +85,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         l.adam_icm.clone(),
         l.norm.clone(),
     );
+    let episodic_before = (cfg.episodic != Episodic::Off).then(|| l.episodic.clone());
     let mut sums = Sums::default();
 
     // 1. The rollout pass.
@@ -249,6 +251,9 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         let models;
         (l.policy, models, l.adam_policy, l.adam_icm, l.norm) = before;
         l.restore_models(models);
+        if let Some(m) = episodic_before {
+            l.episodic = m;
+        }
         return Err(e);
     }
     Ok(stats)
@@ -267,6 +272,7 @@ fn rollout_pass(
     let cfg = l.cfg.clone();
     let models = l.models_valid();
     let (mut logp, mut vals, mut vals_int, mut raws) = (vec![], vec![], vec![], vec![]);
+    let mut embeds = vec![];
     for n0 in (0..n).step_by(chunk) {
         let nc = chunk.min(n - n0);
         let cols = |x: &Tensor<2>| x.clone().narrow(1, n0, nc);
@@ -290,10 +296,23 @@ fn rollout_pass(
         let net = CuriosityNet::of(models.as_ref(), noise);
         let cur = curiosity(&net, &cfg, frames, nc, rows, actions, mask, l.num_actions);
         raws.push(cur.reward.reshape([t_len, nc]));
+        embeds.extend(cur.embed);
     }
     let values = Tensor::cat(vals, 1);
     let values_int = (!vals_int.is_empty()).then(|| Tensor::cat(vals_int, 1));
     let raw = Tensor::cat(raws, 1);
+    let raw = match cfg.episodic {
+        Episodic::Off => raw,
+        mode => {
+            let (k, recent) = (cfg.episodic_k, cfg.episodic_recent);
+            let bonus = episodic_bonus(&mut l.episodic, k, recent, embeds, &ep.ended)?;
+            if mode == Episodic::Only {
+                bonus
+            } else {
+                raw * bonus
+            }
+        }
+    };
     let int = if cfg.int_reward_norm {
         let p = observe_intrinsic(&mut l.norm, &cfg, raw.clone(), ep.dones.clone(), 0, n, None);
         l.norm.commit(p, cfg.int_norm_window);

@@ -12,6 +12,7 @@ use burn::tensor::kind::Basic;
 use burn::tensor::{Int, Tensor};
 
 use crate::algo::LearnerConfig;
+use crate::algo::episodic::{Episodic, EpisodicMemory};
 use crate::algo::losses::{forward_error, inverse_sums, pixel_error};
 use crate::algo::returns::advantages;
 use crate::algo::reward_norm::{Pending, RewardNorm};
@@ -160,6 +161,9 @@ pub struct CuriosityOut {
     pub forward: Tensor<1>,
     /// `[1]` rows whose action the inverse model predicts (0 without an ICM).
     pub correct: Tensor<1>,
+    /// `[R, D]` the ICM's features of every frame, without autodiff, for the episodic bonus
+    /// (only when it is on).
+    pub embed: Option<Tensor<2>>,
 }
 
 impl CuriosityOut {
@@ -175,6 +179,7 @@ impl CuriosityOut {
             inverse: zero.clone(),
             forward: fwd.detach(),
             correct: zero,
+            embed: None,
         }
     }
 }
@@ -198,6 +203,8 @@ pub fn curiosity(
     match net {
         CuriosityNet::Icm(icm) => {
             let phi = icm.encoder.forward(frames, cfg.encoder_chunk);
+            let embed =
+                (cfg.episodic != Episodic::Off).then(|| phi.clone().detach().without_autodiff());
             let phi_t = phi.clone().narrow(0, 0, b);
             let phi_n = phi.narrow(0, next, b);
             let (phi_tf, phi_nf) = if cfg.forward_trains_encoder {
@@ -215,6 +222,7 @@ pub fn curiosity(
                 inverse: inv.detach(),
                 forward: fwd.detach(),
                 correct,
+                embed,
             }
         }
         CuriosityNet::Pixels(px) => {
@@ -224,6 +232,17 @@ pub fn curiosity(
                 .forward(frames.narrow(0, 0, b), cfg.encoder_chunk);
             let err = pixel_error(px.predict(phi_t, onehot()), frames_n) * mask;
             CuriosityOut::of_error(err, cfg.eta, &dev)
+        }
+        CuriosityNet::Rnd(rnd) if cfg.episodic != Episodic::Off => {
+            // The target network's features of every frame are the episodic embedding.
+            let x = rnd.input(frames);
+            let target = rnd.target(x.clone(), cfg.encoder_chunk);
+            let pred = rnd.predict(x.narrow(0, next, b), cfg.encoder_chunk);
+            let err = forward_error(pred, target.clone().narrow(0, next, b)) * mask;
+            CuriosityOut {
+                embed: Some(target),
+                ..CuriosityOut::of_error(err, cfg.eta, &dev)
+            }
         }
         CuriosityNet::Rnd(rnd) => {
             let x = rnd.input(frames.narrow(0, next, b));
@@ -237,6 +256,7 @@ pub fn curiosity(
             inverse: zero(),
             forward: zero(),
             correct: zero(),
+            embed: None,
         },
         CuriosityNet::None => CuriosityOut {
             reward: Tensor::zeros([b], &dev),
@@ -244,8 +264,45 @@ pub fn curiosity(
             inverse: zero(),
             forward: zero(),
             correct: zero(),
+            embed: None,
         },
     }
+}
+
+/// The episodic bonuses `[T, N]` of a rollout whose episode ends are `ended` `[T, N]`:
+/// `embeds` the ICM features `[(T + 1) · nc, D]` of each env chunk in env order (time-major
+/// within a chunk), `k` neighbours outside the `recent` newest entries; see
+/// [`crate::algo::episodic`]. Reads them to the host.
+pub fn episodic_bonus(
+    mem: &mut EpisodicMemory,
+    k: usize,
+    recent: usize,
+    embeds: Vec<Tensor<2>>,
+    ended: &Tensor<2>,
+) -> crate::error::Result<Tensor<2>> {
+    let [t_len, n] = ended.dims();
+    let read = |t: Tensor<2>| {
+        t.into_data().try_into_vec_as::<f32>().map_err(|e| {
+            crate::error::Error::Usage(format!("reading the episodic embeddings: {e:?}"))
+        })
+    };
+    let d = embeds.first().map_or(0, |e| e.dims()[1]);
+    let mut phi = vec![0.0f32; (t_len + 1) * n * d];
+    let mut n0 = 0;
+    for e in embeds {
+        let nc = e.dims()[0] / (t_len + 1);
+        let v = read(e)?;
+        for t in 0..=t_len {
+            let (src, dst) = (t * nc * d, (t * n + n0) * d);
+            phi[dst..dst + nc * d].copy_from_slice(&v[src..src + nc * d]);
+        }
+        n0 += nc;
+    }
+    let bonus = mem.rollout(&phi, &read(ended.clone())?, t_len, n, k, recent)?;
+    Ok(Tensor::from_data(
+        burn::tensor::TensorData::new(bonus, [t_len, n]),
+        &ended.device(),
+    ))
 }
 
 /// Feed raw intrinsic rewards `[T, nc]` of envs `n0 .. n0 + nc` (of `n`) to the normaliser: its

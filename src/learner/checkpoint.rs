@@ -2,7 +2,8 @@
 //! tensors' names and shapes), then every tensor as little-endian `f32`: the networks' weights
 //! (`policy/…`, `icm/…`), Adam's moments (`adam/policy/{m,v}/…`, `adam/icm/{m,v}/…`) and the
 //! intrinsic-reward normaliser (`norm/ret`, `norm/mean`, `norm/var`; its count is in the
-//! header).
+//! header) and, with the episodic bonus, its memories (`episodic/len`, `episodic/mem`,
+//! `episodic/head`).
 
 use std::io::{Read, Write};
 use std::path::Path;
@@ -89,6 +90,42 @@ fn restore_norm(l: &mut Learner, tensors: &[NamedParam], count: f64) {
         l.norm.var = v;
     }
     l.norm.count = count;
+}
+
+fn episodic_params(l: &Learner) -> Vec<NamedParam> {
+    if l.episodic.mem.is_empty() {
+        return Vec::new();
+    }
+    let (lens, all, head) = l.episodic.to_flat();
+    [
+        ("episodic/len", lens),
+        ("episodic/mem", all),
+        ("episodic/head", head),
+    ]
+    .into_iter()
+    .map(|(p, values)| NamedParam {
+        path: p.into(),
+        shape: vec![values.len()],
+        values,
+    })
+    .collect()
+}
+
+fn restore_episodic(l: &mut Learner, tensors: &[NamedParam], what: &str) -> Result<()> {
+    let get = |name: &str| {
+        tensors
+            .iter()
+            .find(|t| t.path == name)
+            .map(|t| &t.values[..])
+    };
+    if let (Some(lens), Some(all), Some(head)) = (
+        get("episodic/len"),
+        get("episodic/mem"),
+        get("episodic/head"),
+    ) {
+        l.episodic = crate::algo::episodic::EpisodicMemory::from_flat(lens, all, head, what)?;
+    }
+    Ok(())
 }
 
 fn adam_params(adam: &Adam, prefix: &str) -> Result<Vec<NamedParam>> {
@@ -224,6 +261,7 @@ impl Learner {
         tensors.extend(adam_params(&self.adam_policy, "adam/policy")?);
         tensors.extend(adam_params(&self.adam_icm, "adam/icm")?);
         tensors.extend(norm_params(self)?);
+        tensors.extend(episodic_params(self));
         let header = Header {
             format: FORMAT,
             crate_version: crate::VERSION.to_string(),
@@ -321,6 +359,7 @@ impl Learner {
             &dev,
         );
         restore_norm(&mut l, &tensors, header.norm_count);
+        restore_episodic(&mut l, &tensors, &path.display().to_string())?;
         l.updates = header.updates;
         l.transitions = header.transitions;
         l.policy_infer = l.policy.valid();

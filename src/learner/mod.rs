@@ -28,6 +28,7 @@ use burn::tensor::activation::softmax;
 use burn::tensor::{Device, Int, IntDType, Tensor, TensorData};
 
 use crate::algo::adam::{Adam, Grads};
+use crate::algo::episodic::EpisodicMemory;
 use crate::algo::reward_norm::RewardNorm;
 use crate::algo::rewards::{Models, OwnedModels};
 use crate::algo::{Algo, Curiosity, LearnerConfig};
@@ -128,6 +129,8 @@ pub struct Learner {
     pub(crate) transitions: u64,
     /// The intrinsic-reward normaliser (used with `int_reward_norm`; saved in checkpoints).
     pub(crate) norm: RewardNorm,
+    /// The episodic memories (used with `episodic`; saved in checkpoints).
+    pub(crate) episodic: EpisodicMemory,
     /// Learning-rate multiplier for the next update (1 unless annealed by the loop).
     pub(crate) lr_frac: f64,
 }
@@ -219,6 +222,7 @@ impl Learner {
             num_actions,
             seed,
             norm: RewardNorm::new(&device),
+            episodic: EpisodicMemory::default(),
             device,
             updates: 0,
             transitions: 0,
@@ -303,6 +307,11 @@ impl Learner {
     /// The intrinsic-reward normaliser's state.
     pub fn reward_norm(&self) -> &RewardNorm {
         &self.norm
+    }
+
+    /// The episodic memories (empty unless `episodic` is on and an update has run).
+    pub fn episodic_memory(&self) -> &EpisodicMemory {
+        &self.episodic
     }
 
     /// One update on `rollout` with the configured rule ([`crate::algo::a2c::update`] or

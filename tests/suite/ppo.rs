@@ -538,3 +538,78 @@ fn icm_epochs_limits_the_curiosity_network_to_the_first_epochs() {
     assert_eq!(s3.inverse_loss, s1.inverse_loss);
     assert_eq!(s3.forward_loss, s1.forward_loss);
 }
+
+#[test]
+fn episodic_bonus_pays_for_new_views_and_survives_a_checkpoint_exactly() {
+    use gpucur::algo::episodic::Episodic;
+    let dev = flex();
+    let dir = std::env::temp_dir().join(format!("gpucur-episodic-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("learner.ckpt");
+    let mut cfg = ppo_cfg(Curiosity::Icm, PolicyKind::Ff);
+    cfg.episodic = Episodic::Only;
+    cfg.episodic_k = 3;
+    cfg.minibatches = 2;
+    let (t_len, n) = (6usize, 2usize);
+    // `same`: every observation the same frame; else a fresh frame every step. Env 1's
+    // episode ends at step 2.
+    let rollout = |l: &Learner, salt: u32, same: bool| {
+        let frames: Vec<Vec<u8>> = (0..=t_len)
+            .map(|t| noise_bytes(n, if same { salt } else { salt + t as u32 }))
+            .collect();
+        let k = t_len * n;
+        rollout_from(
+            l,
+            &frames,
+            (0..k).map(|i| (i % 4) as i32).collect(),
+            vec![0.0; k],
+            (0..k).map(|i| (i == 2 * n + 1) as i32).collect(),
+            vec![0; k],
+            n,
+        )
+    };
+    let mut seen = Learner::new(cfg.clone(), 4, dev.clone(), 5).unwrap();
+    let mut fresh = Learner::new(cfg.clone(), 4, dev.clone(), 5).unwrap();
+    let s_seen = seen.update(&rollout(&seen, 10, true)).unwrap();
+    let s_fresh = fresh.update(&rollout(&fresh, 10, false)).unwrap();
+    // One view over and over pays at most 1 / (1 + c); views unlike the memory pay ~1/√(kε).
+    assert!(s_seen.intrinsic_reward < 1.0, "{s_seen:?}");
+    assert!(s_fresh.intrinsic_reward > 10.0, "{s_fresh:?}");
+    // Env 0 remembers all 7 observations; env 1 only those after its episode ended at step 2.
+    let mem = fresh.episodic_memory();
+    let d = mem.dim;
+    assert_eq!(d, 9 * cfg.model.channels);
+    assert_eq!((mem.mem[0].len() / d, mem.mem[1].len() / d), (7, 4));
+
+    fresh.save(&path).unwrap();
+    let mut back = Learner::load(&path, dev).unwrap();
+    assert_eq!(back.episodic_memory(), fresh.episodic_memory());
+    let r2 = rollout(&fresh, 30, false);
+    assert_eq!(fresh.update(&r2).unwrap(), back.update(&r2).unwrap());
+    assert_eq!(back.episodic_memory(), fresh.episodic_memory());
+
+    // RND's target features serve as the embedding too.
+    let mut rnd_cfg = cfg.clone();
+    rnd_cfg.curiosity = Curiosity::Rnd;
+    let mut rnd = Learner::new(rnd_cfg, 4, flex(), 5).unwrap();
+    let s_rnd = rnd.update(&rollout(&rnd, 10, false)).unwrap();
+    assert!(s_rnd.intrinsic_reward > 10.0, "{s_rnd:?}");
+    assert_eq!(
+        rnd.episodic_memory().mem[0].len(),
+        7 * rnd.episodic_memory().dim
+    );
+
+    // It needs PPO and an embedding (the ICM's or RND's).
+    for (algo, cur) in [(Algo::A2c, Curiosity::Icm), (Algo::Ppo, Curiosity::Pixels)] {
+        let mut bad = cfg.clone();
+        bad.algo = algo;
+        bad.curiosity = cur;
+        bad.norm_adv = algo == Algo::Ppo;
+        let err = bad.validate().unwrap_err().to_string();
+        assert!(
+            err.contains("episodic only needs algo ppo and curiosity icm or rnd"),
+            "{err}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
