@@ -953,30 +953,40 @@ fn frame_rows_body<const BLOCK: usize>(
     }
 }
 
-/// Output columns `2t` and `2t + 1` (thread `t`'s pairs, 42 rows) of the step frame of view
-/// `v` (max of views A and B) into `out`, or nothing when the view has no step frame.
-#[inline(always)]
-fn step_pairs(
-    isa: Isa,
-    wd: World,
-    tb: &Tables,
-    v: &MazeView,
-    t: usize,
-    out: &mut [u32; FRAME],
-) -> bool {
-    if v.nviews == 0 {
-        return false;
+/// The cameras of a step frame: view B's, view A's (B's again when the last tic moved
+/// nothing) and whether they differ. The same for every thread of the env, so the twin sets
+/// them up once per frame where each WGSL thread sets up its own.
+#[derive(Clone, Copy)]
+struct StepCams {
+    b: Camera,
+    a: Camera,
+    two: bool,
+}
+
+impl StepCams {
+    #[inline(always)]
+    fn of(wd: World, v: &MazeView) -> StepCams {
+        let b = camera(wd, v.bx, v.by, v.bh);
+        // View A equals view B when the last tic moved nothing: its frame is the same.
+        let two = v.nviews > 1 && (v.ax != v.bx || v.ay != v.by || v.ah != v.bh);
+        let mut a = b;
+        if two {
+            a = camera(wd, v.ax, v.ay, v.ah);
+        }
+        StepCams { b, a, two }
     }
+}
+
+/// Output columns `2t` and `2t + 1` (thread `t`'s pairs, 42 rows) of the step frame (max of
+/// views A and B, cameras `cams`) into `out`.
+#[inline(always)]
+fn step_pairs(isa: Isa, wd: World, tb: &Tables, cams: &StepCams, t: usize, out: &mut [u32; FRAME]) {
     let ox = 2 * t;
-    let cam_b = camera(wd, v.bx, v.by, v.bh);
-    let rb = cast_rays(wd, tb, &cam_b, ox as u32);
-    // View A equals view B when the last tic moved nothing: its frame is the same.
-    let two = v.nviews > 1 && (v.ax != v.bx || v.ay != v.by || v.ah != v.bh);
-    let mut cam_a = cam_b;
+    let (cam_b, cam_a, two) = (&cams.b, &cams.a, cams.two);
+    let rb = cast_rays(wd, tb, cam_b, ox as u32);
     let mut ra = rb;
     if two {
-        cam_a = camera(wd, v.ax, v.ay, v.ah);
-        ra = cast_rays(wd, tb, &cam_a, ox as u32);
+        ra = cast_rays(wd, tb, cam_a, ox as u32);
     }
     let sb = sprite_rows(tb, &cam_b.sp);
     let sa = sprite_rows(tb, &cam_a.sp);
@@ -985,7 +995,6 @@ fn step_pairs(
     frame_rows(
         isa, tb, &rb, &ra, two, &cam_b.sp, &cam_a.sp, s0, s1, ox, out,
     );
-    true
 }
 
 /// Output columns `2t` and `2t + 1` of the spawn frame of camera `cam` into `out`.
@@ -1058,8 +1067,10 @@ pub fn render_env(
     let mut pairs = [0u32; PAIRS_PER_FRAME];
     let mut col = [0u32; FRAME];
     let cam_s = camera(wd, v.sx, v.sy, v.sh);
+    let cams = (v.nviews > 0).then(|| StepCams::of(wd, v));
     for t in 0..PAIRS {
-        if step_pairs(isa, wd, &tb, v, t, &mut col) {
+        if let Some(cams) = &cams {
+            step_pairs(isa, wd, &tb, cams, t, &mut col);
             for oy in 0..FRAME {
                 pairs[oy * PAIRS + t] = col[oy];
             }
