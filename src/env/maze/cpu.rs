@@ -954,18 +954,21 @@ fn frame_rows_body<const BLOCK: usize>(
 }
 
 /// The cameras of a step frame: view B's, view A's (B's again when the last tic moved
-/// nothing) and whether they differ. The same for every thread of the env, so the twin sets
+/// nothing), whether they differ, and the rows their sprites can reach. The same for every thread of the env, so the twin sets
 /// them up once per frame where each WGSL thread sets up its own.
 #[derive(Clone, Copy)]
 struct StepCams {
     b: Camera,
     a: Camera,
     two: bool,
+    /// The output rows `[s0, s1)` the sprite of either view can reach.
+    s0: u32,
+    s1: u32,
 }
 
 impl StepCams {
     #[inline(always)]
-    fn of(wd: World, v: &MazeView) -> StepCams {
+    fn of(wd: World, tb: &Tables, v: &MazeView) -> StepCams {
         let b = camera(wd, v.bx, v.by, v.bh);
         // View A equals view B when the last tic moved nothing: its frame is the same.
         let two = v.nviews > 1 && (v.ax != v.bx || v.ay != v.by || v.ah != v.bh);
@@ -973,7 +976,11 @@ impl StepCams {
         if two {
             a = camera(wd, v.ax, v.ay, v.ah);
         }
-        StepCams { b, a, two }
+        let sb = sprite_rows(tb, &b.sp);
+        let sa = sprite_rows(tb, &a.sp);
+        let s0 = sb.0.min(sa.0);
+        let s1 = sb.1.max(sa.1).max(s0);
+        StepCams { b, a, two, s0, s1 }
     }
 }
 
@@ -988,10 +995,7 @@ fn step_pairs(isa: Isa, wd: World, tb: &Tables, cams: &StepCams, t: usize, out: 
     if two {
         ra = cast_rays(wd, tb, cam_a, ox as u32);
     }
-    let sb = sprite_rows(tb, &cam_b.sp);
-    let sa = sprite_rows(tb, &cam_a.sp);
-    let s0 = sb.0.min(sa.0);
-    let s1 = sb.1.max(sa.1).max(s0);
+    let (s0, s1) = (cams.s0, cams.s1);
     frame_rows(
         isa, tb, &rb, &ra, two, &cam_b.sp, &cam_a.sp, s0, s1, ox, out,
     );
@@ -1067,7 +1071,7 @@ pub fn render_env(
     let mut pairs = [0u32; PAIRS_PER_FRAME];
     let mut col = [0u32; FRAME];
     let cam_s = camera(wd, v.sx, v.sy, v.sh);
-    let cams = (v.nviews > 0).then(|| StepCams::of(wd, v));
+    let cams = (v.nviews > 0).then(|| StepCams::of(wd, &tb, v));
     for t in 0..PAIRS {
         if let Some(cams) = &cams {
             step_pairs(isa, wd, &tb, cams, t, &mut col);
