@@ -302,6 +302,9 @@ pub struct LearnerArgs {
     /// whole episode, as NGU) [0].
     #[arg(long)]
     pub episodic_recent: Option<usize>,
+    /// Kernel ε of the episodic bonus; larger counts farther neighbours [1e-4].
+    #[arg(long)]
+    pub episodic_eps: Option<f32>,
     /// Adam learning rate [preset: 1e-4 reference, 1e-3 paper].
     #[arg(long, allow_negative_numbers = true)]
     pub lr: Option<f64>,

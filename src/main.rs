@@ -138,7 +138,8 @@ fn learner_config(a: &cli::LearnerArgs, env: EnvKind) -> Result<gpucur::algo::Le
         gamma_int,
         episodic,
         episodic_k,
-        episodic_recent
+        episodic_recent,
+        episodic_eps
     );
     macro_rules! set_model {
         ($($f:ident),*) => { $( if let Some(v) = a.$f { c.model.$f = v; } )* };

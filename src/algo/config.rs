@@ -241,6 +241,9 @@ pub struct LearnerConfig {
     /// The episodic bonus looks for neighbours among the views of at least this many steps
     /// ago (0: all of the episode, as NGU) [0].
     pub episodic_recent: usize,
+    /// Kernel ε of the episodic bonus: larger values count farther neighbours, so near and far
+    /// views differ more in bonus [1e-4, NGU's].
+    pub episodic_eps: f32,
     /// Frames per convolution call in the encoders; 0: all at once [0].
     pub encoder_chunk: usize,
     /// Envs per forward/backward pass of an update (gradients are accumulated, the result is
@@ -313,6 +316,7 @@ impl LearnerConfig {
             episodic: crate::algo::episodic::Episodic::Off,
             episodic_k: 10,
             episodic_recent: 0,
+            episodic_eps: crate::algo::episodic::KERNEL_EPS,
         };
         match preset {
             Preset::Reference | Preset::Paper => base,
@@ -489,6 +493,12 @@ impl LearnerConfig {
                     self.episodic_recent
                 ));
             }
+            if !(self.episodic_eps.is_finite() && self.episodic_eps > 0.0) {
+                return bad(format!(
+                    "episodic_eps must be a positive number, got {}",
+                    self.episodic_eps
+                ));
+            }
             if self.episodic_k == 0 || self.episodic_k > 1024 {
                 return bad(format!(
                     "episodic_k must be in 1..=1024, got {}",
@@ -513,6 +523,15 @@ impl LearnerConfig {
             }
         }
         Ok(())
+    }
+
+    /// The episodic bonus's settings.
+    pub fn episodic_params(&self) -> crate::algo::episodic::EpisodicParams {
+        crate::algo::episodic::EpisodicParams {
+            k: self.episodic_k,
+            recent: self.episodic_recent,
+            eps: self.episodic_eps,
+        }
     }
 
     /// Minibatches per PPO epoch for `num_envs` envs when the user does not set them: at least

@@ -68,8 +68,20 @@ impl std::fmt::Display for Episodic {
 
 /// NGU's cluster distance ξ.
 pub const XI: f32 = 0.008;
-/// NGU's kernel ε.
+/// NGU's kernel ε (the default of `--episodic-eps`).
 pub const KERNEL_EPS: f32 = 1e-4;
+
+/// The settings of the bonus.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodicParams {
+    /// Neighbours counted.
+    pub k: usize,
+    /// Newest memory entries left out of the neighbours.
+    pub recent: usize,
+    /// Kernel ε: a neighbour at normalised distance `d̃` counts `ε / (d̃ + ε)`; larger values
+    /// count farther neighbours, so the bonus varies more between near and far views.
+    pub eps: f32,
+}
 /// NGU's pseudo-count constant c.
 pub const C: f32 = 1e-3;
 /// NGU's maximum similarity.
@@ -112,12 +124,13 @@ fn knn(x: &[f32], mem: &[f32], dim: usize, k: usize, out: &mut Vec<f32>) {
     }
 }
 
-/// The bonus of one query from its k-NN distances and the running mean `mean_d2`.
-pub fn bonus(d2: &[f32], mean_d2: f32) -> f32 {
+/// The bonus of one query from its k-NN distances, the running mean `mean_d2` and the kernel
+/// ε `eps`.
+pub fn bonus(d2: &[f32], mean_d2: f32, eps: f32) -> f32 {
     let m = if mean_d2 > 0.0 { mean_d2 } else { 1.0 };
     let sim: f32 = d2
         .iter()
-        .map(|&d| KERNEL_EPS / ((d / m - XI).max(0.0) + KERNEL_EPS))
+        .map(|&d| eps / ((d / m - XI).max(0.0) + eps))
         .sum();
     let s = sim.sqrt() + C;
     if s > S_MAX { 0.0 } else { 1.0 / s }
@@ -127,17 +140,17 @@ impl EpisodicMemory {
     /// The bonuses `[T · N]` (time-major) of one rollout of `n` envs and `t_len` steps:
     /// `phi` `[(T + 1) · N · dim]` the embeddings of every observation (time-major rows, one
     /// per env), `ended` `[T · N]` non-zero where step `t` ended its env's episode (that
-    /// transition gets 0). `k` neighbours among the memory but its `recent` newest entries (a
-    /// query with none left gets 0). Updates the memories and the running mean.
+    /// transition gets 0). `p.k` neighbours among the memory but its `p.recent` newest entries
+    /// (a query with none left gets 0). Updates the memories and the running mean.
     pub fn rollout(
         &mut self,
         phi: &[f32],
         ended: &[f32],
         t_len: usize,
         n: usize,
-        k: usize,
-        recent: usize,
+        p: &EpisodicParams,
     ) -> Result<Vec<f32>> {
+        let (k, recent) = (p.k, p.recent);
         let rows = (t_len + 1) * n;
         if rows == 0 || phi.len() % rows != 0 || ended.len() != t_len * n || k == 0 {
             return Err(Error::Usage(format!(
@@ -207,7 +220,7 @@ impl EpisodicMemory {
         for (e, qs) in per_env.iter().enumerate() {
             for (t, q) in qs.iter().enumerate() {
                 if !q.is_empty() {
-                    out[t * n + e] = bonus(q, self.mean_d2);
+                    out[t * n + e] = bonus(q, self.mean_d2, p.eps);
                 }
             }
         }
@@ -269,6 +282,14 @@ impl EpisodicMemory {
 mod tests {
     use super::*;
 
+    fn ps(k: usize, recent: usize) -> EpisodicParams {
+        EpisodicParams {
+            k,
+            recent,
+            eps: KERNEL_EPS,
+        }
+    }
+
     /// A direct computation of one bonus: every distance, sorted, the k smallest.
     fn direct(x: &[f32], mem: &[Vec<f32>], k: usize, mean: f32) -> f32 {
         let mut d: Vec<f32> = mem
@@ -294,7 +315,7 @@ mod tests {
         let phi: Vec<f32> = obs.iter().flatten().copied().collect();
         let ended = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0];
         let mut m = EpisodicMemory::default();
-        let r = m.rollout(&phi, &ended, 6, 1, 2, 0).unwrap();
+        let r = m.rollout(&phi, &ended, 6, 1, &ps(2, 0)).unwrap();
         assert_eq!(
             r[3], 0.0,
             "the transition that ends an episode gets no bonus"
@@ -326,7 +347,7 @@ mod tests {
         let phi = [0.0, 1.0, 0.0, 5.0];
         let ended = [0.0; 3];
         let mut m = EpisodicMemory::default();
-        let r = m.rollout(&phi, &ended, 3, 1, 5, 1).unwrap();
+        let r = m.rollout(&phi, &ended, 3, 1, &ps(5, 1)).unwrap();
         assert_eq!(r[0], 0.0, "no entry older than the newest");
         // Step 1: memory [0, 1], less the newest: [0]; query 0 → distance 0 → about 1.
         assert!((r[1] - 1.0 / (1.0 + C)).abs() < 1e-3, "{r:?}");
@@ -342,17 +363,17 @@ mod tests {
             .collect();
         let ended: Vec<f32> = (0..t_len * n).map(|i| (i % 7 == 3) as u8 as f32).collect();
         let mut m = EpisodicMemory::default();
-        m.rollout(&phi, &ended, t_len, n, 3, 1).unwrap();
+        m.rollout(&phi, &ended, t_len, n, &ps(3, 1)).unwrap();
         let (l, all, h) = m.to_flat();
         let back = EpisodicMemory::from_flat(&l, &all, &h, "test").unwrap();
         assert_eq!(back, m);
         // The same second rollout from both gives the same bonuses.
         let mut m2 = back;
         assert_eq!(
-            m.rollout(&phi, &ended, t_len, n, 3, 1).unwrap(),
-            m2.rollout(&phi, &ended, t_len, n, 3, 1).unwrap()
+            m.rollout(&phi, &ended, t_len, n, &ps(3, 1)).unwrap(),
+            m2.rollout(&phi, &ended, t_len, n, &ps(3, 1)).unwrap()
         );
         assert!(EpisodicMemory::from_flat(&[1.5], &all, &h, "ckpt").is_err());
-        assert!(m.rollout(&phi, &ended, t_len, n + 1, 3, 1).is_err());
+        assert!(m.rollout(&phi, &ended, t_len, n + 1, &ps(3, 1)).is_err());
     }
 }

@@ -304,8 +304,7 @@ fn rollout_pass(
     let raw = match cfg.episodic {
         Episodic::Off => raw,
         mode => {
-            let (k, recent) = (cfg.episodic_k, cfg.episodic_recent);
-            let bonus = episodic_bonus(&mut l.episodic, k, recent, embeds, &ep.ended)?;
+            let bonus = episodic_bonus(&mut l.episodic, &cfg.episodic_params(), embeds, &ep.ended)?;
             if mode == Episodic::Only {
                 bonus
             } else {

@@ -12,7 +12,7 @@ use burn::tensor::kind::Basic;
 use burn::tensor::{Int, Tensor};
 
 use crate::algo::LearnerConfig;
-use crate::algo::episodic::{Episodic, EpisodicMemory};
+use crate::algo::episodic::{Episodic, EpisodicMemory, EpisodicParams};
 use crate::algo::losses::{forward_error, inverse_sums, pixel_error};
 use crate::algo::returns::advantages;
 use crate::algo::reward_norm::{Pending, RewardNorm};
@@ -271,12 +271,10 @@ pub fn curiosity(
 
 /// The episodic bonuses `[T, N]` of a rollout whose episode ends are `ended` `[T, N]`:
 /// `embeds` the ICM features `[(T + 1) · nc, D]` of each env chunk in env order (time-major
-/// within a chunk), `k` neighbours outside the `recent` newest entries; see
-/// [`crate::algo::episodic`]. Reads them to the host.
+/// within a chunk), settings `p`; see [`crate::algo::episodic`]. Reads them to the host.
 pub fn episodic_bonus(
     mem: &mut EpisodicMemory,
-    k: usize,
-    recent: usize,
+    p: &EpisodicParams,
     embeds: Vec<Tensor<2>>,
     ended: &Tensor<2>,
 ) -> crate::error::Result<Tensor<2>> {
@@ -298,7 +296,7 @@ pub fn episodic_bonus(
         }
         n0 += nc;
     }
-    let bonus = mem.rollout(&phi, &read(ended.clone())?, t_len, n, k, recent)?;
+    let bonus = mem.rollout(&phi, &read(ended.clone())?, t_len, n, p)?;
     Ok(Tensor::from_data(
         burn::tensor::TensorData::new(bonus, [t_len, n]),
         &ended.device(),
