@@ -919,6 +919,14 @@ fn every_cpu_render_variant_gives_the_same_bytes() {
     for d in [265.0, 270.0, 275.0] {
         poses.push((1024 << 16, -160 << 16, deg(d)));
     }
+    // More of the goal room: the sprite seen from several places and angles, so that columns
+    // with and without it meet in one thread (the VBMI variant takes the sprite's rows as
+    // plain rows only where none of a thread's columns shows it).
+    for (dx, dy) in [(-48, 0), (48, 0), (0, -40), (-32, 32), (32, 32)] {
+        for d in [240.0, 255.0, 262.0, 270.0, 281.0, 300.0] {
+            poses.push(((1024 + dx) << 16, (-160 + dy) << 16, deg(d)));
+        }
+    }
     for k in 0..12u32 {
         let acts: Vec<u32> = (0..32u32).map(|e| (e * 7 + k * 3) % 4).collect();
         env.step(&acts).unwrap();
@@ -933,7 +941,7 @@ fn every_cpu_render_variant_gives_the_same_bytes() {
         cpu::render_env(isa, wd, &tex, v, &mut obs, &mut fin);
         (obs, fin)
     };
-    let variants: Vec<cpu::Isa> = [cpu::Isa::Avx512]
+    let variants: Vec<cpu::Isa> = [cpu::Isa::Avx512, cpu::Isa::Avx512Vbmi]
         .into_iter()
         .filter(|i| i.available())
         .collect();

@@ -3,6 +3,10 @@
 //! and every observation byte agrees with the WGSL path. Envs run on `std::thread::scope`
 //! threads (each env is independent; summaries are sorted by the host).
 
+#[cfg(target_arch = "x86_64")]
+#[path = "vbmi.rs"]
+mod vbmi;
+
 use super::map::WALL;
 use super::tables::*;
 use super::{MazeParams, MazeState, MazeView};
@@ -368,6 +372,9 @@ struct Tables<'a> {
     sprite: &'a [u8; SPR_W * SPR_H],
     /// The textures, one `u32` a texel ([`texels`]).
     tex: &'a [u32],
+    /// The same textures, one byte a texel (the world's bytes).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    texb: &'a [u8],
 }
 
 /// The world's textures with one `u32` a texel (texel `v` of column `u` of slot `s` at
@@ -394,6 +401,7 @@ fn tables<'a>(wd: World<'a>, tex: &'a [u32]) -> Tables<'a> {
         ge: at(wd, OFF_GE),
         sprite: at(wd, OFF_SPRITE),
         tex,
+        texb: &wd.b[wd.p.off_tex as usize * 4..],
     }
 }
 
@@ -808,18 +816,25 @@ pub enum Isa {
     Base,
     /// x86-64 AVX-512: 16 rows a vector, texels read with gather instructions.
     Avx512,
+    /// x86-64 AVX-512 with VBMI: the hand-written row loops of [`vbmi`], texels looked up in
+    /// registers.
+    Avx512Vbmi,
 }
 
 impl Isa {
-    /// The widest variant this CPU runs; `GPUCUR_MAZE_ISA=base` forces the baseline (for
-    /// benchmarks).
+    /// The widest variant this CPU runs; `GPUCUR_MAZE_ISA=base` forces the baseline and
+    /// `GPUCUR_MAZE_ISA=avx512` the gather variant (for benchmarks).
     pub fn detect() -> Isa {
-        let base_only = std::env::var("GPUCUR_MAZE_ISA").is_ok_and(|v| v == "base");
-        if !base_only && Isa::Avx512.available() {
-            Isa::Avx512
-        } else {
-            Isa::Base
-        }
+        let want = std::env::var("GPUCUR_MAZE_ISA").unwrap_or_default();
+        [Isa::Avx512Vbmi, Isa::Avx512]
+            .into_iter()
+            .filter(|i| match want.as_str() {
+                "base" => false,
+                "avx512" => *i == Isa::Avx512,
+                _ => true,
+            })
+            .find(|i| i.available())
+            .unwrap_or(Isa::Base)
     }
 
     /// Whether this CPU has the instructions of the variant.
@@ -835,6 +850,8 @@ impl Isa {
                     && std::is_x86_feature_detected!("avx2")
                     && std::is_x86_feature_detected!("fma")
             }
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512Vbmi => vbmi::available(),
             #[cfg(not(target_arch = "x86_64"))]
             _ => false,
         }
@@ -865,6 +882,11 @@ fn frame_rows(
         // SAFETY: the CPU has the features the variant is compiled for (checked just now).
         Isa::Avx512 if isa.available() => unsafe {
             frame_rows_avx512(tb, rb, ra, two, sb, sa, s0, s1, ox, out)
+        },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        Isa::Avx512Vbmi if isa.available() => unsafe {
+            vbmi::frame_rows(tb, rb, ra, two, sb, sa, s0, s1, ox, out)
         },
         _ => frame_rows_base(tb, rb, ra, two, sb, sa, s0, s1, ox, out),
     }
