@@ -948,31 +948,42 @@ fn frame_rows_body<const BLOCK: usize>(
     out: &mut [u32; FRAME],
 ) {
     let (wxa, wxb) = (&tb.cols[ox], &tb.cols[ox + 1]);
-    let s0 = (s0 as usize).min(FRAME);
-    let s1 = (s1 as usize).clamp(s0, FRAME);
-    // Rows [lo, hi) without the sprite, in blocks of BLOCK (one vector of rows); a range that
-    // is not a whole number of blocks ends with a block that overlaps the one before (those
-    // rows are computed twice, to the same values).
-    for (lo, hi) in [(0, s0), (s1, FRAME)] {
+    let (plain, sprite) = row_runs(s0, s1);
+    // Rows without the sprite in blocks of BLOCK (one vector of rows).
+    for (lo, hi) in plain {
         if hi - lo < BLOCK {
             for oy in lo..hi {
                 out[oy] = row_pair(tb, rb, ra, two, wxa, wxb, oy);
             }
             continue;
         }
-        let mut b = lo;
-        while b < hi {
-            let b0 = b.min(hi - BLOCK);
+        for b0 in block_starts(lo, hi, BLOCK) {
             assert!(b0 + BLOCK <= FRAME);
             for oy in b0..b0 + BLOCK {
                 out[oy] = row_pair(tb, rb, ra, two, wxa, wxb, oy);
             }
-            b += BLOCK;
         }
     }
-    for oy in s0..s1 {
+    for oy in sprite {
         out[oy] = row_pair_spr(tb, rb, ra, two, sb, sa, wxa, wxb, oy);
     }
+}
+
+/// A thread's row runs from the sprite's rows `[s0, s1)` ([`sprite_rows`], clamped to the
+/// frame): `[0, s0)` and `[s1, 42)` without the sprite, and `s0 .. s1` with it.
+#[inline(always)]
+fn row_runs(s0: u32, s1: u32) -> ([(usize, usize); 2], std::ops::Range<usize>) {
+    let s0 = (s0 as usize).min(FRAME);
+    let s1 = (s1 as usize).clamp(s0, FRAME);
+    ([(0, s0), (s1, FRAME)], s0..s1)
+}
+
+/// The first rows of the `width`-row blocks that cover rows `[lo, hi)` (at least `width`
+/// rows): a range that is not a whole number of blocks ends with a block that overlaps the one
+/// before (those rows are computed twice, to the same values).
+#[inline(always)]
+fn block_starts(lo: usize, hi: usize, width: usize) -> impl Iterator<Item = usize> {
+    (lo..hi).step_by(width).map(move |b| b.min(hi - width))
 }
 
 /// The cameras of a step frame: view B's, view A's (B's again when the last tic moved

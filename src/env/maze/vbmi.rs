@@ -10,7 +10,7 @@
 
 use std::arch::x86_64::*;
 
-use super::{Column, FRAME, Rays, Sprite, Tables, row_pair, row_pair_spr};
+use super::{Column, FRAME, Rays, Sprite, Tables, block_starts, row_pair, row_pair_spr, row_runs};
 
 /// Rows per vector.
 const LANES: usize = 16;
@@ -176,8 +176,7 @@ pub(super) fn frame_rows(
     } else {
         (FRAME as u32, FRAME as u32)
     };
-    let s0 = (s0 as usize).min(FRAME);
-    let s1 = (s1 as usize).clamp(s0, FRAME);
+    let (plain, sprite) = row_runs(s0, s1);
     let cols = |r: &Rays| {
         [
             col(tb, &r.a0),
@@ -193,16 +192,14 @@ pub(super) fn frame_rows(
         _mm512_set1_epi32(wxa[3] as i32),
         _mm512_set1_epi32(wxb[3] as i32),
     );
-    for (lo, hi) in [(0, s0), (s1, FRAME)] {
+    for (lo, hi) in plain {
         if hi - lo < LANES {
             for oy in lo..hi {
                 out[oy] = row_pair(tb, rb, ra, two, wxa, wxb, oy);
             }
             continue;
         }
-        let mut b = lo;
-        while b < hi {
-            let b0 = b.min(hi - LANES);
+        for b0 in block_starts(lo, hi, LANES) {
             let w = rows(tb, b0);
             let mut p0 = pixel(&cb[0], &cb[1], wa3, &w);
             let mut p1 = pixel(&cb[2], &cb[3], wb3, &w);
@@ -216,10 +213,9 @@ pub(super) fn frame_rows(
                 .expect("a block of rows");
             // SAFETY: an unaligned 64-byte store into `dst`.
             unsafe { _mm512_storeu_si512(dst.as_mut_ptr().cast(), pair) };
-            b += LANES;
         }
     }
-    for oy in s0..s1 {
+    for oy in sprite {
         out[oy] = row_pair_spr(tb, rb, ra, two, sb, sa, wxa, wxb, oy);
     }
 }
