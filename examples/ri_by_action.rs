@@ -9,9 +9,10 @@
 //! ```
 //! CHECKPOINT is a run checkpoint (`RUN/checkpoints/ckpt_*.bin`); prints one line per action
 //! (and, for RND, how its whitened inputs look). A run with the episodic bonus is scored with
-//! it, as it trained (from an empty memory: the envs start new episodes); `RI_RECENT=N` scores it
-//! with `--episodic-recent N` instead, `RI_EPS=E` with `--episodic-eps E`. With `RI_REFIT=1` it then runs 30 updates on
-//! that one rollout and prints the curiosity loss: whether the network can fit it at all.
+//! it, as it trained (from an empty memory: the envs start new episodes); `RI_RECENT=N` scores
+//! it with `--episodic-recent N` instead, `RI_EPS=E` with `--episodic-eps E`. With
+//! `RI_REFIT=1` it then runs 30 updates on that one rollout and prints the curiosity loss:
+//! whether the network can fit it at all.
 use std::path::Path;
 
 use anyhow::{Context, bail};
@@ -137,10 +138,14 @@ fn main() -> anyhow::Result<()> {
         (mode, Some(embed)) => {
             let mut mem = EpisodicMemory::default();
             let ended = ep.ended.clone();
-            let var = |name: &str| std::env::var(name).ok().and_then(|v| v.parse().ok());
+            let var = |name: &str| std::env::var(name).ok();
             let mut p = lc.episodic_params();
-            p.recent = var("RI_RECENT").map_or(p.recent, |v: f32| v as usize);
-            p.eps = var("RI_EPS").unwrap_or(p.eps);
+            if let Some(v) = var("RI_RECENT") {
+                p.recent = v.parse().with_context(|| format!("RI_RECENT={v:?}"))?;
+            }
+            if let Some(v) = var("RI_EPS") {
+                p.eps = v.parse().with_context(|| format!("RI_EPS={v:?}"))?;
+            }
             let bonus = episodic_bonus(&mut mem, &p, vec![embed], &ended)?.reshape([t_len * n]);
             println!(
                 "episodic {mode}: running mean k-NN distance {:.4} after this rollout",

@@ -1,8 +1,8 @@
 //! The learning rules: configuration and presets ([`config`]); the two update rules, each in
 //! its own file ([`a2c`], [`ppo`]); the reward and advantage pass they share ([`rewards`]:
 //! intrinsic rewards, their normaliser [`reward_norm`], returns and advantages [`returns`]);
-//! the episodic novelty bonus ([`episodic`]); loss terms ([`losses`]); random-noise rewards ([`noise`]); and the optimiser with per-module
-//! global-norm clipping ([`adam`]).
+//! the episodic novelty bonus ([`episodic`]); loss terms ([`losses`]); random-noise rewards
+//! ([`noise`]); and the optimiser with per-module global-norm clipping ([`adam`]).
 
 pub mod a2c;
 pub mod adam;

@@ -161,8 +161,8 @@ pub struct CuriosityOut {
     pub forward: Tensor<1>,
     /// `[1]` rows whose action the inverse model predicts (0 without an ICM).
     pub correct: Tensor<1>,
-    /// `[R, D]` the ICM's features of every frame, without autodiff, for the episodic bonus
-    /// (only when it is on).
+    /// `[R, D]` the episodic bonus's embedding of every frame (the ICM's features, RND's
+    /// target features), without autodiff; only when the bonus is on.
     pub embed: Option<Tensor<2>>,
 }
 
@@ -270,7 +270,7 @@ pub fn curiosity(
 }
 
 /// The episodic bonuses `[T, N]` of a rollout whose episode ends are `ended` `[T, N]`:
-/// `embeds` the ICM features `[(T + 1) · nc, D]` of each env chunk in env order (time-major
+/// `embeds` the embeddings `[(T + 1) · nc, D]` of each env chunk in env order (time-major
 /// within a chunk), settings `p`; see [`crate::algo::episodic`]. Reads them to the host.
 pub fn episodic_bonus(
     mem: &mut EpisodicMemory,

@@ -850,8 +850,11 @@ impl Isa {
                     && std::is_x86_feature_detected!("avx2")
                     && std::is_x86_feature_detected!("fma")
             }
+            // The gather variant's features and VBMI (what `vbmi`'s functions are compiled for).
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512Vbmi => vbmi::available(),
+            Isa::Avx512Vbmi => {
+                Isa::Avx512.available() && std::is_x86_feature_detected!("avx512vbmi")
+            }
             #[cfg(not(target_arch = "x86_64"))]
             _ => false,
         }
@@ -987,8 +990,9 @@ fn block_starts(lo: usize, hi: usize, width: usize) -> impl Iterator<Item = usiz
 }
 
 /// The cameras of a step frame: view B's, view A's (B's again when the last tic moved
-/// nothing), whether they differ, and the rows their sprites can reach. The same for every thread of the env, so the twin sets
-/// them up once per frame where each WGSL thread sets up its own.
+/// nothing), whether they differ, and the rows their sprites can reach. The same for every
+/// thread of the env, so the twin sets them up once per frame where each WGSL thread sets up
+/// its own.
 #[derive(Clone, Copy)]
 struct StepCams {
     b: Camera,

@@ -15,17 +15,6 @@ use super::{Column, FRAME, Rays, Sprite, Tables, block_starts, row_pair, row_pai
 /// Rows per vector.
 const LANES: usize = 16;
 
-/// The features the functions here are compiled for.
-pub fn available() -> bool {
-    std::is_x86_feature_detected!("avx512f")
-        && std::is_x86_feature_detected!("avx512bw")
-        && std::is_x86_feature_detected!("avx512vl")
-        && std::is_x86_feature_detected!("avx512dq")
-        && std::is_x86_feature_detected!("avx512vbmi")
-        && std::is_x86_feature_detected!("avx2")
-        && std::is_x86_feature_detected!("fma")
-}
-
 /// One source column, set up for 16-row blocks.
 #[derive(Clone, Copy)]
 struct Col {
