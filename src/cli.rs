@@ -305,6 +305,10 @@ pub struct LearnerArgs {
     /// Kernel ε of the episodic bonus; larger counts farther neighbours [1e-4].
     #[arg(long)]
     pub episodic_eps: Option<f32>,
+    /// Subtract from each intrinsic reward the rollout's mean intrinsic reward of the same
+    /// action, so that no action pays more than another on average (true / false) [false].
+    #[arg(long)]
+    pub int_action_baseline: Option<bool>,
     /// Adam learning rate [preset: 1e-4 reference, 1e-3 paper].
     #[arg(long, allow_negative_numbers = true)]
     pub lr: Option<f64>,

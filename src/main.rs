@@ -139,7 +139,8 @@ fn learner_config(a: &cli::LearnerArgs, env: EnvKind) -> Result<gpucur::algo::Le
         episodic,
         episodic_k,
         episodic_recent,
-        episodic_eps
+        episodic_eps,
+        int_action_baseline
     );
     macro_rules! set_model {
         ($($f:ident),*) => { $( if let Some(v) = a.$f { c.model.$f = v; } )* };

@@ -244,6 +244,11 @@ pub struct LearnerConfig {
     /// Kernel ε of the episodic bonus: larger values count farther neighbours, so near and far
     /// views differ more in bonus [1e-4, NGU's].
     pub episodic_eps: f32,
+    /// Subtract from each intrinsic reward the rollout's mean intrinsic reward of the same
+    /// action (over the transitions inside an episode; after the episodic bonus, before the
+    /// normaliser), so that no action pays more than another on average and only the states it
+    /// leads to count ([`crate::algo::rewards::action_centred`]) [false].
+    pub int_action_baseline: bool,
     /// Frames per convolution call in the encoders; 0: all at once [0].
     pub encoder_chunk: usize,
     /// Envs per forward/backward pass of an update (gradients are accumulated, the result is
@@ -317,6 +322,7 @@ impl LearnerConfig {
             episodic_k: 10,
             episodic_recent: 0,
             episodic_eps: crate::algo::episodic::KERNEL_EPS,
+            int_action_baseline: false,
         };
         match preset {
             Preset::Reference | Preset::Paper => base,
@@ -505,6 +511,14 @@ impl LearnerConfig {
                     self.episodic_k
                 ));
             }
+        }
+        if self.int_action_baseline && (self.algo != Algo::Ppo || self.curiosity == Curiosity::None)
+        {
+            return bad(format!(
+                "int_action_baseline needs algo ppo and an intrinsic reward (curiosity other \
+                 than none), got algo {} and curiosity {}",
+                self.algo, self.curiosity
+            ));
         }
         let m = &self.model;
         for (name, v) in [

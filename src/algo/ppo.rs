@@ -22,8 +22,8 @@ use crate::algo::adam::Grads;
 use crate::algo::episodic::Episodic;
 use crate::algo::losses::{log_prob, ppo_sums, value_sum};
 use crate::algo::rewards::{
-    ChunkInputs, CuriosityNet, Envs, Episodes, Sums, Targets, ValueTarget, col, curiosity,
-    episodic_bonus, observe_intrinsic, targets,
+    ChunkInputs, CuriosityNet, Envs, Episodes, Sums, Targets, ValueTarget, action_centred, col,
+    curiosity, episodic_bonus, observe_intrinsic, targets,
 };
 use crate::env::rng::{rng_key, rng_u32};
 use crate::error::Result;
@@ -311,6 +311,11 @@ fn rollout_pass(
                 raw * bonus
             }
         }
+    };
+    let raw = if cfg.int_action_baseline {
+        action_centred(raw, &r.actions, &ep.in_episode, l.num_actions)
+    } else {
+        raw
     };
     let int = if cfg.int_reward_norm {
         let p = observe_intrinsic(&mut l.norm, &cfg, raw.clone(), ep.dones.clone(), 0, n, None);

@@ -303,6 +303,28 @@ pub fn episodic_bonus(
     ))
 }
 
+/// Intrinsic rewards `raw` `[T, N]` less the mean reward of their action: for each action `a`,
+/// `r − mean{r_s : a_s = a, s inside an episode}` over the rollout (`actions` `[T, N]`,
+/// `in_episode` `[T, N]` 1.0 / 0.0; transitions outside an episode stay 0). Every action then
+/// pays 0 on average in each rollout, so a policy gains nothing from the kind of action it
+/// takes (a turn changes a first-person view more than a step, so every frame-based curiosity
+/// pays more for it) and only from the states its actions reach.
+pub fn action_centred(
+    raw: Tensor<2>,
+    actions: &Tensor<2, Int>,
+    in_episode: &Tensor<2>,
+    num_actions: usize,
+) -> Tensor<2> {
+    let mut base = raw.zeros_like();
+    for a in 0..num_actions {
+        let m = actions.clone().equal_elem(a as i64).float() * in_episode.clone();
+        let count = m.clone().sum().clamp_min(1.0);
+        let mean = (raw.clone() * m.clone()).sum() / count;
+        base = base + m * mean.reshape([1, 1]);
+    }
+    (raw - base) * in_episode.clone()
+}
+
 /// Feed raw intrinsic rewards `[T, nc]` of envs `n0 .. n0 + nc` (of `n`) to the normaliser: its
 /// running sum is discounted by `gamma_int` and ignores episode ends for a non-episodic
 /// intrinsic return; otherwise it is discounted by `gamma` and restarts after `dones`.

@@ -613,3 +613,63 @@ fn episodic_bonus_pays_for_new_views_and_survives_a_checkpoint_exactly() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn action_baseline_takes_each_actions_own_mean_and_trains() {
+    use gpucur::algo::rewards::action_centred;
+    let dev = flex();
+    // T 3, N 2: three actions, one transition outside an episode (t 1, env 1).
+    let raw = [0.5f32, 2.0, 1.5, 9.0, 0.25, 4.0];
+    let acts = [0i64, 1, 0, 2, 2, 1];
+    let inside = [1.0f32, 1.0, 1.0, 0.0, 1.0, 1.0];
+    let got = f32s(action_centred(
+        Tensor::from_data(TensorData::new(raw.to_vec(), [3, 2]), &dev),
+        &Tensor::<2, Int>::from_data(TensorData::new(acts.to_vec(), [3, 2]), &dev),
+        &Tensor::from_data(TensorData::new(inside.to_vec(), [3, 2]), &dev),
+        4,
+    ));
+    let mut want = vec![0.0f32; 6];
+    for i in 0..6 {
+        if inside[i] == 0.0 {
+            continue;
+        }
+        let same: Vec<f32> = (0..6)
+            .filter(|&j| acts[j] == acts[i] && inside[j] == 1.0)
+            .map(|j| raw[j])
+            .collect();
+        want[i] = raw[i] - same.iter().sum::<f32>() / same.len() as f32;
+    }
+    close(&got, &want, 1e-6);
+    assert_eq!(want, vec![-0.5, -1.0, 0.5, 0.0, 0.0, 1.0]);
+
+    // A PPO update with it runs; without an intrinsic reward, or under A2C, it is refused.
+    let mut cfg = ppo_cfg(Curiosity::Icm, PolicyKind::Ff);
+    cfg.int_action_baseline = true;
+    cfg.int_episodic = false;
+    cfg.int_reward_norm = true;
+    cfg.minibatches = 2;
+    let mut l = Learner::new(cfg, 4, dev.clone(), 1).unwrap();
+    let frames: Vec<Vec<u8>> = (0..4).map(|t| noise_bytes(2, 70 + t)).collect();
+    let r = rollout_from(
+        &l,
+        &frames,
+        vec![1, 2, 3, 0, 1, 2],
+        vec![0.0; 6],
+        vec![0, 1, 0, 0, 0, 0],
+        vec![0; 6],
+        2,
+    );
+    let s = l.update(&r).unwrap();
+    assert!(s.total_loss.is_finite(), "{s:?}");
+    for (curiosity, algo) in [(Curiosity::None, Algo::Ppo), (Curiosity::Icm, Algo::A2c)] {
+        let mut cfg = ppo_cfg(curiosity, PolicyKind::Ff);
+        cfg.algo = algo;
+        cfg.norm_adv = algo == Algo::Ppo;
+        cfg.int_action_baseline = true;
+        let err = Learner::new(cfg, 4, dev.clone(), 1)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(err.contains("int_action_baseline needs"), "{err}");
+    }
+}
