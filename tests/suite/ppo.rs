@@ -396,6 +396,21 @@ fn normaliser_and_second_value_head_survive_a_checkpoint_exactly() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// A rollout of 3 steps × 2 envs on noise frames (salts `salt ..`), every action taken, env 1
+/// terminating after step 0.
+fn three_step_rollout(l: &Learner, salt: u32) -> gpucur::learner::Rollout {
+    let frames: Vec<Vec<u8>> = (0..4).map(|t| noise_bytes(2, salt + t)).collect();
+    rollout_from(
+        l,
+        &frames,
+        vec![1, 2, 3, 0, 1, 2],
+        vec![0.0; 6],
+        vec![0, 1, 0, 0, 0, 0],
+        vec![0; 6],
+        2,
+    )
+}
+
 #[test]
 fn every_curiosity_kind_trains_with_ppo_and_bad_settings_are_refused() {
     let dev = flex();
@@ -413,16 +428,7 @@ fn every_curiosity_kind_trains_with_ppo_and_bad_settings_are_refused() {
             cfg.clip_vloss = true;
             cfg.minibatches = 2;
             let mut l = Learner::new(cfg, 4, dev.clone(), 1).unwrap();
-            let frames: Vec<Vec<u8>> = (0..4).map(|t| noise_bytes(2, 40 + t)).collect();
-            let r = rollout_from(
-                &l,
-                &frames,
-                vec![1, 2, 3, 0, 1, 2],
-                vec![0.0; 6],
-                vec![0, 1, 0, 0, 0, 0],
-                vec![0; 6],
-                2,
-            );
+            let r = three_step_rollout(&l, 40);
             let s = l.update(&r).unwrap();
             assert!(
                 s.total_loss.is_finite() && s.entropy > 1.0,
@@ -649,16 +655,7 @@ fn action_baseline_takes_each_actions_own_mean_and_trains() {
     cfg.int_reward_norm = true;
     cfg.minibatches = 2;
     let mut l = Learner::new(cfg, 4, dev.clone(), 1).unwrap();
-    let frames: Vec<Vec<u8>> = (0..4).map(|t| noise_bytes(2, 70 + t)).collect();
-    let r = rollout_from(
-        &l,
-        &frames,
-        vec![1, 2, 3, 0, 1, 2],
-        vec![0.0; 6],
-        vec![0, 1, 0, 0, 0, 0],
-        vec![0; 6],
-        2,
-    );
+    let r = three_step_rollout(&l, 70);
     let s = l.update(&r).unwrap();
     assert!(s.total_loss.is_finite(), "{s:?}");
     for (curiosity, algo) in [(Curiosity::None, Algo::Ppo), (Curiosity::Icm, Algo::A2c)] {
