@@ -389,7 +389,7 @@ pub struct TrainArgs {
     pub env: EnvArgs,
     #[command(flatten)]
     pub learner: LearnerArgs,
-    /// Envs stepped in lock-step [4096 on a GPU, 32 on the CPU path].
+    /// Envs stepped in lock-step [4096 on a GPU, 64 on the CPU path].
     #[arg(long)]
     pub envs: Option<usize>,
     /// Agent steps in all, summed over envs: 20M, 1.5M, 500k, 4096 [20M].

@@ -208,10 +208,12 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
         let env = a.env.to_config();
         let mut learner = learner_config(&a.learner, env.kind)?;
         let backend = resolve_backend(a.backend, false)?;
+        // 64 on the CPU: the envs at which the fast preset is measured to solve maze dense within
+        // 30 minutes alone (docs/results.md).
         let num_envs = a.envs.unwrap_or(if matches!(backend, Backend::Wgpu(_)) {
             4096
         } else {
-            32
+            64
         });
         fit_minibatches(&mut learner, &a.learner, num_envs);
         let cfg = TrainConfig {

@@ -11,11 +11,12 @@ use crate::gpu::BackendChoice;
 pub struct TrainConfig {
     /// The env [maze, task sparse, map mywayhome].
     pub env: EnvConfig,
-    /// Envs stepped in lock-step [4096 on a GPU, 32 on the CPU path].
+    /// Envs stepped in lock-step [4096 on a GPU, 64 on the CPU path].
     pub num_envs: usize,
     /// Agent steps in all, summed over envs (the paper's "steps") [20M].
     pub total_steps: u64,
-    /// Steps per env between updates, T (the reference code's 20) [20].
+    /// Steps per env between updates, T [the preset's: 20, the reference code's, for `reference`
+    /// and `paper`; 128 for `fast`].
     pub rollout: usize,
     /// Seed of the envs' spawns, the weights and the action sampling [0].
     pub seed: u32,
