@@ -258,6 +258,10 @@ pub struct LearnerArgs {
     /// PPO: the curiosity network trains in the first N epochs only; 0: all [fast 1, else 0].
     #[arg(long)]
     pub icm_epochs: Option<usize>,
+    /// PPO: train the curiosity network apart from the policy, in N minibatches of whole env
+    /// sequences per epoch (N Adam steps, at most --envs); 0: on the policy's minibatches [0].
+    #[arg(long)]
+    pub icm_minibatches: Option<usize>,
     /// PPO: clip ε of the probability ratio [fast 0.1, else 0.2].
     #[arg(long, allow_negative_numbers = true)]
     pub clip_coef: Option<f32>,

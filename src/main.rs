@@ -126,6 +126,7 @@ fn learner_config(a: &cli::LearnerArgs, env: EnvKind) -> Result<gpucur::algo::Le
         epochs,
         minibatches,
         icm_epochs,
+        icm_minibatches,
         clip_coef,
         clip_vloss,
         norm_adv,

@@ -207,6 +207,10 @@ pub struct LearnerConfig {
     /// them. The reference code's ICM takes one gradient step per transition, as 1 does here,
     /// and each epoch it skips saves about a tenth of the update's time [0; fast: 1].
     pub icm_epochs: usize,
+    /// PPO: 0 trains the curiosity network on the policy's minibatches (one Adam step each);
+    /// K > 0 trains it apart, each of its epochs in K minibatches of whole env sequences (at
+    /// most the envs), so it takes K Adam steps per epoch whatever the batch [0].
+    pub icm_minibatches: usize,
     /// PPO: clip ε of the probability ratio [0.2; fast: 0.1].
     pub clip_coef: f32,
     /// PPO: clip the value loss around the rollout's values with the same ε [false].
@@ -308,6 +312,7 @@ impl LearnerConfig {
             epochs: 4,
             minibatches: 4,
             icm_epochs: 0,
+            icm_minibatches: 0,
             clip_coef: 0.2,
             clip_vloss: false,
             norm_adv: false,
@@ -470,6 +475,12 @@ impl LearnerConfig {
                     self.clip_coef
                 ));
             }
+        } else if self.icm_minibatches > 0 {
+            return bad(format!(
+                "icm_minibatches applies to ppo only (algo is {}): A2C takes one step of \
+                 every network per rollout",
+                self.algo
+            ));
         } else if self.norm_adv || self.clip_vloss {
             return bad(format!(
                 "{} applies to ppo only (algo is {}): per-minibatch advantages and the \

@@ -11,6 +11,9 @@
 //!    (`norm_adv`), the clipped surrogate, the (optionally clipped) value loss, the entropy
 //!    bonus, and the curiosity losses on the same transitions; each module's gradient is
 //!    clipped to its global norm and each Adam takes a step.
+//! 3. With `icm_minibatches` > 0 the curiosity network leaves step 2 and trains on its own: each
+//!    of its epochs in that many minibatches of whole env sequences, one Adam step each
+//!    ([`curiosity_passes`]), so that its optimiser steps do not fall as the batch grows.
 //!
 //! Everything stays on the device; the update's statistics are read back once at the end. A
 //! non-finite loss restores the weights, optimiser and normaliser state from before the update.
@@ -22,8 +25,8 @@ use crate::algo::adam::Grads;
 use crate::algo::episodic::Episodic;
 use crate::algo::losses::{log_prob, ppo_sums, value_sum};
 use crate::algo::rewards::{
-    ChunkInputs, CuriosityNet, Envs, Episodes, Sums, Targets, ValueTarget, action_centred, col,
-    curiosity, episodic_bonus, observe_intrinsic, targets,
+    ChunkInputs, CuriosityNet, Envs, Episodes, Models, Sums, Targets, ValueTarget, action_centred,
+    col, curiosity, episodic_bonus, observe_intrinsic, targets,
 };
 use crate::env::rng::{rng_key, rng_u32};
 use crate::error::Result;
@@ -103,7 +106,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
     };
     let cur_epochs = cfg.curiosity_epochs();
     for epoch in 0..cfg.epochs {
-        let train_curiosity = epoch < cur_epochs;
+        let train_curiosity = epoch < cur_epochs && cfg.icm_minibatches == 0;
         for mb in env_minibatches(l.seed, l.updates, epoch, n, cfg.minibatches) {
             let m = mb.len();
             let mb_envs = Envs::Index(idx_tensor(&mb));
@@ -199,6 +202,15 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         }
     }
 
+    // 3. The curiosity network's own minibatches, if it has them.
+    let trained = matches!(
+        l.models(),
+        Models(Some(_), _, _) | Models(_, Some(_), _) | Models(_, _, Some(_))
+    );
+    if cfg.icm_minibatches > 0 && trained {
+        curiosity_passes(l, r, &ep, chunk, lr, &mut sums, &mut norms_i);
+    }
+
     // One read-back.
     let zero = || Tensor::<1>::zeros([1], &dev);
     let mean_of = |v: Vec<Tensor<1>>| {
@@ -257,6 +269,74 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         return Err(e);
     }
     Ok(stats)
+}
+
+/// The curiosity network trained apart from the policy (`icm_minibatches` > 0): `curiosity_epochs`
+/// passes over the rollout, each in `icm_minibatches` minibatches of whole env sequences (every
+/// transition once per pass), one Adam step of the curiosity network per minibatch. The PPO
+/// minibatches then leave it out, so its optimiser steps per rollout no longer shrink as the
+/// batch grows (the reference A3C's ICM takes one step per 20 transitions).
+fn curiosity_passes(
+    l: &mut Learner,
+    r: &Rollout,
+    ep: &Episodes,
+    chunk: usize,
+    lr: f64,
+    sums: &mut Sums,
+    norms: &mut Vec<Tensor<1>>,
+) {
+    let cfg = l.cfg.clone();
+    let dev = l.device.clone();
+    let [t_len, n] = r.actions.dims();
+    let idx_tensor = |v: &[usize]| {
+        Tensor::<1, Int>::from_data(
+            TensorData::new(v.iter().map(|&e| e as i32).collect::<Vec<i32>>(), [v.len()]),
+            (&dev, DType::I32),
+        )
+    };
+    for pass in 0..cfg.curiosity_epochs() {
+        // Draws of their own: the key's epoch counts on from the policy's epochs.
+        let draw = cfg.epochs + pass;
+        for mb in env_minibatches(l.seed, l.updates, draw, n, cfg.icm_minibatches) {
+            let m = mb.len();
+            let mask_mb = Envs::Index(idx_tensor(&mb)).take(ep.in_episode.clone(), 1);
+            let inv_count = total_sum(mask_mb).clamp_min(1.0).recip();
+            let mut g_icm = Grads::default();
+            for s0 in (0..m).step_by(chunk) {
+                let mc = chunk.min(m - s0);
+                let envs = Envs::Index(idx_tensor(&mb[s0..s0 + mc]));
+                let rows = t_len * mc;
+                let inp = ChunkInputs::of(r, ep, &envs);
+                let net = CuriosityNet::of(l.models(), None);
+                let cur = curiosity(
+                    &net,
+                    &cfg,
+                    inp.frames,
+                    mc,
+                    rows,
+                    inp.actions,
+                    inp.mask,
+                    l.num_actions,
+                );
+                let det = |x: Tensor<1>| x.detach().without_autodiff();
+                sums.push(vec![
+                    (col::INVERSE, det(cur.inverse)),
+                    (col::FORWARD, det(cur.forward)),
+                    (col::CORRECT, det(cur.correct)),
+                ]);
+                if let Some(c) = cur.loss {
+                    let loss = (c * inv_count.clone()).mul_scalar(cfg.icm_scale * cfg.loss_scale);
+                    let grads = loss.backward();
+                    let mut g_policy = Grads::default();
+                    l.collect_grads(&grads, &mut g_policy, &mut g_icm);
+                }
+            }
+            if let Some(norm) = g_icm.clip_global_norm(cfg.grad_clip) {
+                norms.push(norm);
+            }
+            l.adam_step_curiosity(&g_icm, lr);
+        }
+    }
 }
 
 /// The rollout pass: old log-probabilities, values, normalised rewards and targets; and the

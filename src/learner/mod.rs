@@ -289,8 +289,14 @@ impl Learner {
     pub(crate) fn adam_step(&mut self, g_policy: &Grads, g_icm: &Grads, lr: f64) {
         let policy = self.policy.clone();
         self.policy = self.adam_policy.step(policy, g_policy, lr);
+        self.adam_step_curiosity(g_icm, lr);
+    }
+
+    /// One Adam step of the curiosity network alone with rate `lr` (none if `g_icm` is empty).
+    pub(crate) fn adam_step_curiosity(&mut self, g_icm: &Grads, lr: f64) {
         if g_icm.is_empty() {
-            // A PPO epoch past `icm_epochs`: the curiosity network sat this minibatch out.
+            // A PPO epoch past `icm_epochs`, or `icm_minibatches` > 0: the curiosity network
+            // sat this minibatch out.
             return;
         }
         if let Some(icm) = self.icm.take() {
@@ -397,6 +403,11 @@ impl Learner {
     /// The actor-critic (autodiff parameters).
     pub fn policy(&self) -> &ActorCritic {
         &self.policy
+    }
+
+    /// Adam steps taken so far: the policy's and the curiosity network's.
+    pub fn adam_steps(&self) -> (u64, u64) {
+        (self.adam_policy.step, self.adam_icm.step)
     }
 
     /// The ICM, when `curiosity = icm`.

@@ -546,6 +546,75 @@ fn icm_epochs_limits_the_curiosity_network_to_the_first_epochs() {
 }
 
 #[test]
+fn icm_minibatches_train_the_curiosity_network_apart_from_the_policy() {
+    // The policy's gradients do not depend on the ICM (its rewards come from the ICM as it was
+    // before the update), so training the ICM in minibatches of its own leaves the policy's
+    // update bit for bit as it was, while the ICM takes `icm_minibatches` Adam steps per epoch
+    // it trains in instead of one per policy minibatch.
+    let dev = flex();
+    let (t_len, n) = (4usize, 4usize);
+    let learner = |icm_minibatches: usize, icm_epochs: usize| {
+        let mut cfg = ppo_cfg(Curiosity::Icm, PolicyKind::Ff);
+        cfg.epochs = 3;
+        cfg.minibatches = 2;
+        cfg.icm_epochs = icm_epochs;
+        cfg.icm_minibatches = icm_minibatches;
+        Learner::new(cfg, 4, dev.clone(), 9).unwrap()
+    };
+    let frames: Vec<Vec<u8>> = (0..=t_len).map(|t| noise_bytes(n, 70 + t as u32)).collect();
+    let k = t_len * n;
+    let r = |l: &Learner| {
+        rollout_from(
+            l,
+            &frames,
+            (0..k).map(|i| (i % 4) as i32).collect(),
+            (0..k).map(|i| (i % 5 == 0) as i32 as f32).collect(),
+            vec![0; k],
+            vec![0; k],
+            n,
+        )
+    };
+    let params = |m: Vec<(String, Vec<usize>, Tensor<1>)>| -> Vec<Vec<f32>> {
+        m.into_iter().map(|(_, _, t)| f32s(t)).collect()
+    };
+    let icm = |l: &Learner| params(gpucur::model::params::flat_params(l.icm().unwrap()));
+    let policy = |l: &Learner| params(gpucur::model::params::flat_params(l.policy()));
+    let (mut shared, mut apart, mut apart_one) = (learner(0, 0), learner(4, 0), learner(4, 1));
+    let before = icm(&apart);
+    for l in [&mut shared, &mut apart, &mut apart_one] {
+        let roll = r(l);
+        l.update(&roll).unwrap();
+    }
+    assert_eq!(
+        shared.adam_steps(),
+        (6, 6),
+        "3 epochs × 2 minibatches, both networks"
+    );
+    assert_eq!(
+        apart.adam_steps(),
+        (6, 12),
+        "the ICM: 3 epochs × 4 of its own minibatches"
+    );
+    assert_eq!(
+        apart_one.adam_steps(),
+        (6, 4),
+        "icm_epochs 1: one pass of 4"
+    );
+    assert_eq!(
+        policy(&apart),
+        policy(&shared),
+        "the policy's update is unchanged"
+    );
+    assert_eq!(policy(&apart_one), policy(&shared));
+    assert_ne!(icm(&apart), before, "the ICM trained");
+    assert_ne!(icm(&apart), icm(&shared), "in other minibatches");
+    let mut cfg = small_cfg(Curiosity::Icm, PolicyKind::Ff);
+    cfg.icm_minibatches = 2;
+    let err = Learner::new(cfg, 4, dev, 1).err().unwrap().to_string();
+    assert!(err.contains("icm_minibatches applies to ppo only"), "{err}");
+}
+
+#[test]
 fn episodic_bonus_pays_for_new_views_and_survives_a_checkpoint_exactly() {
     use gpucur::algo::episodic::Episodic;
     let dev = flex();
