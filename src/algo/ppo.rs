@@ -66,6 +66,14 @@ pub fn env_minibatches(
     out
 }
 
+/// `[v.len()]` the env indices `v` as a tensor on `dev`.
+fn env_index(v: &[usize], dev: &burn::tensor::Device) -> Tensor<1, Int> {
+    Tensor::<1, Int>::from_data(
+        TensorData::new(v.iter().map(|&e| e as i32).collect::<Vec<i32>>(), [v.len()]),
+        (dev, DType::I32),
+    )
+}
+
 /// What the rollout pass leaves for the minibatch passes, `[T, N]` each.
 struct Pass {
     old_logp: Tensor<2>,
@@ -98,12 +106,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
     let mut norms_p = Vec::new();
     let mut norms_i = Vec::new();
     let lr = l.current_lr();
-    let idx_tensor = |v: &[usize]| {
-        Tensor::<1, Int>::from_data(
-            TensorData::new(v.iter().map(|&e| e as i32).collect::<Vec<i32>>(), [v.len()]),
-            (&dev, DType::I32),
-        )
-    };
+    let idx_tensor = |v: &[usize]| env_index(v, &dev);
     let cur_epochs = cfg.curiosity_epochs();
     for epoch in 0..cfg.epochs {
         let train_curiosity = epoch < cur_epochs && cfg.icm_minibatches == 0;
@@ -288,12 +291,7 @@ fn curiosity_passes(
     let cfg = l.cfg.clone();
     let dev = l.device.clone();
     let [t_len, n] = r.actions.dims();
-    let idx_tensor = |v: &[usize]| {
-        Tensor::<1, Int>::from_data(
-            TensorData::new(v.iter().map(|&e| e as i32).collect::<Vec<i32>>(), [v.len()]),
-            (&dev, DType::I32),
-        )
-    };
+    let idx_tensor = |v: &[usize]| env_index(v, &dev);
     for pass in 0..cfg.curiosity_epochs() {
         // Draws of their own: the key's epoch counts on from the policy's epochs.
         let draw = cfg.epochs + pass;
