@@ -324,9 +324,7 @@ fn curiosity_passes(
                 ]);
                 if let Some(c) = cur.loss {
                     let loss = (c * inv_count.clone()).mul_scalar(cfg.icm_scale * cfg.loss_scale);
-                    let grads = loss.backward();
-                    let mut g_policy = Grads::default();
-                    l.collect_grads(&grads, &mut g_policy, &mut g_icm);
+                    l.collect_curiosity_grads(&loss.backward(), &mut g_icm);
                 }
             }
             if let Some(norm) = g_icm.clip_global_norm(cfg.grad_clip) {

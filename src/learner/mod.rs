@@ -249,6 +249,15 @@ impl Learner {
         g_icm: &mut Grads,
     ) {
         g_policy.accumulate(Grads::collect(&self.policy, grads));
+        self.collect_curiosity_grads(grads, g_icm);
+    }
+
+    /// Add one backward pass's gradients to the curiosity network's sum only.
+    pub(crate) fn collect_curiosity_grads(
+        &self,
+        grads: &burn::tensor::Gradients,
+        g_icm: &mut Grads,
+    ) {
         if let Some(icm) = &self.icm {
             g_icm.accumulate(Grads::collect(icm, grads));
         }

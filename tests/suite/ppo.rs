@@ -480,6 +480,37 @@ fn ppo_learns_a_contextual_bandit() {
     }
 }
 
+/// A module's weights, tensor by tensor.
+fn weights<M: burn::module::Module>(m: &M) -> Vec<Vec<f32>> {
+    gpucur::model::params::flat_params(m)
+        .into_iter()
+        .map(|(_, _, t)| f32s(t))
+        .collect()
+}
+
+/// A `t_len` × `n` rollout of fixed frames for `l`: action `i % 4` at transition `i`, reward 1
+/// at every `reward_every`-th, no episode ends.
+fn fixed_rollout(
+    l: &Learner,
+    frames: &[Vec<u8>],
+    t_len: usize,
+    n: usize,
+    reward_every: usize,
+) -> gpucur::learner::Rollout {
+    let k = t_len * n;
+    rollout_from(
+        l,
+        frames,
+        (0..k).map(|i| (i % 4) as i32).collect(),
+        (0..k)
+            .map(|i| (i % reward_every == 0) as i32 as f32)
+            .collect(),
+        vec![0; k],
+        vec![0; k],
+        n,
+    )
+}
+
 #[test]
 fn icm_epochs_limits_the_curiosity_network_to_the_first_epochs() {
     // The ICM's gradients do not depend on the policy, and epoch 0's minibatches do not depend
@@ -495,30 +526,9 @@ fn icm_epochs_limits_the_curiosity_network_to_the_first_epochs() {
         Learner::new(cfg, 4, dev.clone(), 9).unwrap()
     };
     let frames: Vec<Vec<u8>> = (0..=t_len).map(|t| noise_bytes(n, 40 + t as u32)).collect();
-    let k = t_len * n;
-    let r = |l: &Learner| {
-        rollout_from(
-            l,
-            &frames,
-            (0..k).map(|i| (i % 4) as i32).collect(),
-            (0..k).map(|i| (i % 7 == 0) as i32 as f32).collect(),
-            vec![0; k],
-            vec![0; k],
-            n,
-        )
-    };
-    let icm = |l: &Learner| -> Vec<Vec<f32>> {
-        gpucur::model::params::flat_params(l.icm().unwrap())
-            .into_iter()
-            .map(|(_, _, t)| f32s(t))
-            .collect()
-    };
-    let policy = |l: &Learner| -> Vec<Vec<f32>> {
-        gpucur::model::params::flat_params(l.policy())
-            .into_iter()
-            .map(|(_, _, t)| f32s(t))
-            .collect()
-    };
+    let r = |l: &Learner| fixed_rollout(l, &frames, t_len, n, 7);
+    let icm = |l: &Learner| weights(l.icm().unwrap());
+    let policy = |l: &Learner| weights(l.policy());
     let (mut one, mut three, mut all) = (learner(1, 0), learner(3, 1), learner(3, 0));
     let before = icm(&one);
     let s1 = one.update(&r(&one)).unwrap();
@@ -562,23 +572,9 @@ fn icm_minibatches_train_the_curiosity_network_apart_from_the_policy() {
         Learner::new(cfg, 4, dev.clone(), 9).unwrap()
     };
     let frames: Vec<Vec<u8>> = (0..=t_len).map(|t| noise_bytes(n, 70 + t as u32)).collect();
-    let k = t_len * n;
-    let r = |l: &Learner| {
-        rollout_from(
-            l,
-            &frames,
-            (0..k).map(|i| (i % 4) as i32).collect(),
-            (0..k).map(|i| (i % 5 == 0) as i32 as f32).collect(),
-            vec![0; k],
-            vec![0; k],
-            n,
-        )
-    };
-    let params = |m: Vec<(String, Vec<usize>, Tensor<1>)>| -> Vec<Vec<f32>> {
-        m.into_iter().map(|(_, _, t)| f32s(t)).collect()
-    };
-    let icm = |l: &Learner| params(gpucur::model::params::flat_params(l.icm().unwrap()));
-    let policy = |l: &Learner| params(gpucur::model::params::flat_params(l.policy()));
+    let r = |l: &Learner| fixed_rollout(l, &frames, t_len, n, 5);
+    let icm = |l: &Learner| weights(l.icm().unwrap());
+    let policy = |l: &Learner| weights(l.policy());
     let (mut shared, mut apart, mut apart_one) = (learner(0, 0), learner(4, 0), learner(4, 1));
     let before = icm(&apart);
     for l in [&mut shared, &mut apart, &mut apart_one] {
