@@ -100,6 +100,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
             ep.cut.as_ref().map(cols),
             ValueTarget::Discounted,
         );
+        let parts = tg.part_sums();
         let ps = policy_sums(
             pout.logits.narrow(0, 0, rows),
             pout.value.narrow(0, 0, rows),
@@ -123,7 +124,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         let grads = loss.backward();
         l.collect_grads(&grads, &mut g_policy, &mut g_icm);
         let det = |x: Tensor<1>| x.detach().without_autodiff();
-        sums.push(vec![
+        let mut row = vec![
             (col::TOTAL, total),
             (col::POLICY, det(ps.policy)),
             (col::VALUE, det(value)),
@@ -134,7 +135,9 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
             (col::INTRINSIC, total_sum(raw)),
             (col::EXTRINSIC, total_sum(ext)),
             (col::VALUE_MEAN, total_sum(values.narrow(0, 0, t_len))),
-        ]);
+        ];
+        row.extend(parts);
+        sums.push(row);
     }
     if let Some(p) = pending {
         l.norm.commit(p, cfg.int_norm_window);
@@ -173,6 +176,8 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         clip_frac: 0.0,
         int_reward_std: extra[3],
         optimizer_steps: 1,
+        adv_ext_std: col::std(&c, col::ADV_EXT, col::ADV_EXT_SQ, tn),
+        adv_int_std: col::std(&c, col::ADV_INT, col::ADV_INT_SQ, tn),
     };
     check_finite(&stats, l.updates)?;
     let lr = l.current_lr();

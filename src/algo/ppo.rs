@@ -224,11 +224,13 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
             .unwrap_or_else(zero)
     };
     let steps = (cfg.epochs * cfg.minibatches.min(n)) as u64;
-    sums.push(vec![
+    let mut row = vec![
         (col::INTRINSIC, raw_sum),
         (col::EXTRINSIC, total_sum(r.rewards.clone())),
         (col::VALUE_MEAN, total_sum(pass.values.clone())),
-    ]);
+    ];
+    row.extend(pass.targets.part_sums());
+    sums.push(row);
     let std = if cfg.int_reward_norm {
         l.norm.std()
     } else {
@@ -261,6 +263,8 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         clip_frac: (c[col::CLIPPED] / passes) as f32,
         int_reward_std: extra[3],
         optimizer_steps: steps,
+        adv_ext_std: col::std(&c, col::ADV_EXT, col::ADV_EXT_SQ, tn),
+        adv_int_std: col::std(&c, col::ADV_INT, col::ADV_INT_SQ, tn),
     };
     if let Err(e) = check_finite(&stats, l.updates) {
         let models;

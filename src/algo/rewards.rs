@@ -363,6 +363,25 @@ pub struct Targets {
     pub returns: Tensor<2>,
     /// `[T, N]` target of the intrinsic value head (two heads only).
     pub returns_int: Option<Tensor<2>>,
+    /// `[T, N]` each: the two terms of `advantages`, `ext_coef · A_e` and `int_coef · A_i` (two
+    /// heads only), for the metrics that show which of them the policy follows.
+    pub parts: Option<(Tensor<2>, Tensor<2>)>,
+}
+
+impl Targets {
+    /// The sums and sums of squares of the two advantage terms ([`col::ADV_EXT`] ..
+    /// [`col::ADV_INT_SQ`]); none with one value head.
+    pub fn part_sums(&self) -> Vec<(usize, Tensor<1>)> {
+        match &self.parts {
+            None => vec![],
+            Some((e, i)) => vec![
+                (col::ADV_EXT, total_sum(e.clone())),
+                (col::ADV_EXT_SQ, total_sum(e.clone().square())),
+                (col::ADV_INT, total_sum(i.clone())),
+                (col::ADV_INT_SQ, total_sum(i.clone().square())),
+            ],
+        }
+    }
 }
 
 /// Combine extrinsic rewards `ext` `[T, N]` and (normalised) intrinsic rewards `int` `[T, N]`
@@ -399,6 +418,7 @@ pub fn targets(
                 advantages: ret.advantages.clone(),
                 returns: value_target(ret, &values),
                 returns_int: None,
+                parts: None,
             }
         }
         Some(vi) => {
@@ -418,11 +438,15 @@ pub fn targets(
                 cfg.gamma_int,
                 cfg.gae_lambda,
             );
+            let (ae, ai) = (
+                re.advantages.clone().mul_scalar(cfg.ext_coef),
+                ri.advantages.clone().mul_scalar(cfg.int_coef),
+            );
             Targets {
-                advantages: re.advantages.clone().mul_scalar(cfg.ext_coef)
-                    + ri.advantages.clone().mul_scalar(cfg.int_coef),
+                advantages: ae.clone() + ai.clone(),
                 returns: value_target(re, &values),
                 returns_int: Some(value_target(ri, &vi)),
+                parts: Some((ae, ai)),
             }
         }
     }
@@ -508,8 +532,22 @@ pub mod col {
     pub const APPROX_KL: usize = 10;
     /// PPO's clipped-row count.
     pub const CLIPPED: usize = 11;
+    /// Sum of the extrinsic advantage term (two heads).
+    pub const ADV_EXT: usize = 12;
+    /// Sum of its squares.
+    pub const ADV_EXT_SQ: usize = 13;
+    /// Sum of the intrinsic advantage term (two heads).
+    pub const ADV_INT: usize = 14;
+    /// Sum of its squares.
+    pub const ADV_INT_SQ: usize = 15;
     /// Number of columns.
-    pub const COUNT: usize = 12;
+    pub const COUNT: usize = 16;
+
+    /// The population std of `n` values from their sum and sum of squares in `c`.
+    pub fn std(c: &[f64], sum: usize, sq: usize, n: f64) -> f32 {
+        let mean = c[sum] / n;
+        (c[sq] / n - mean * mean).max(0.0).sqrt() as f32
+    }
 }
 
 /// Device scalars gathered over an update's passes, read back in one transfer.

@@ -99,6 +99,13 @@ pub struct UpdateStats {
     /// Gradient steps this update took (A2C 1, PPO epochs × minibatches).
     #[serde(default)]
     pub optimizer_steps: u64,
+    /// Std over the rollout of the extrinsic advantage term `ext_coef · A_e`, before any
+    /// advantage normalisation (0 with one value head, where the terms are not apart).
+    #[serde(default)]
+    pub adv_ext_std: f32,
+    /// The same for the intrinsic term `int_coef · A_i`.
+    #[serde(default)]
+    pub adv_int_std: f32,
 }
 
 /// Which parts of a checkpoint to load for fine-tuning.

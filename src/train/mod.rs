@@ -50,6 +50,8 @@ pub const METRIC_NAMES: &[&str] = &[
     "losses/clipfrac",
     "charts/int_reward_std",
     "charts/learning_rate",
+    "charts/adv_ext_std",
+    "charts/adv_int_std",
 ];
 
 fn mean(xs: impl Iterator<Item = f64>) -> Option<f64> {
@@ -109,6 +111,8 @@ pub fn metrics_row(r: &UpdateReport, time: f64, sps: f64, kind: EnvKind) -> serd
         "losses/clipfrac": s.clip_frac,
         "charts/int_reward_std": s.int_reward_std,
         "charts/learning_rate": r.learning_rate,
+        "charts/adv_ext_std": s.adv_ext_std,
+        "charts/adv_int_std": s.adv_int_std,
     })
 }
 

@@ -7,7 +7,7 @@ use burn::tensor::{DType, Int, Tensor, TensorData};
 use gpucur::algo::losses::{ppo_sums, value_sum};
 use gpucur::algo::ppo::env_minibatches;
 use gpucur::algo::reward_norm::RewardNorm;
-use gpucur::algo::rewards::{ValueTarget, targets};
+use gpucur::algo::rewards::{ValueTarget, col, targets};
 use gpucur::algo::{Algo, Curiosity, LearnerConfig};
 use gpucur::learner::Learner;
 use gpucur::model::policy::PolicyKind;
@@ -205,6 +205,66 @@ fn ppo_minibatches_replay_every_transition_once_per_epoch() {
     }
 }
 
+#[test]
+fn advantage_terms_add_up_to_the_advantage_and_their_stds_are_direct() {
+    let dev = flex();
+    let (t_len, n) = (6usize, 3usize);
+    let mut cfg = ppo_cfg(Curiosity::Icm, PolicyKind::Ff);
+    cfg.int_episodic = false;
+    cfg.ext_coef = 2.0;
+    cfg.int_coef = 0.3;
+    let k = t_len * n;
+    let t2 = |v: Vec<f32>, rows: usize| Tensor::<2>::from_data(TensorData::new(v, [rows, n]), &dev);
+    let wave = |a: f32, b: usize| (0..).take(b).map(move |i| (a * i as f32).sin()).collect();
+    let tg = targets(
+        &cfg,
+        t2((0..k).map(|i| (i % 7 == 3) as i32 as f32).collect(), t_len),
+        t2(wave(0.7, k), t_len),
+        t2(wave(1.3, k + n), t_len + 1),
+        Some(t2(wave(0.4, k + n), t_len + 1)),
+        t2((0..k).map(|i| (i % 5 == 4) as i32 as f32).collect(), t_len),
+        None,
+        ValueTarget::LambdaReturn,
+    );
+    let (e, i) = tg.parts.clone().expect("two heads have two terms");
+    let (e, i, all) = (f32s(e), f32s(i), f32s(tg.advantages.clone()));
+    for j in 0..k {
+        assert!(
+            (e[j] + i[j] - all[j]).abs() < 1e-6,
+            "{j}: {} + {} vs {}",
+            e[j],
+            i[j],
+            all[j]
+        );
+    }
+    let direct = |x: &[f32]| {
+        let m = x.iter().map(|&v| v as f64).sum::<f64>() / k as f64;
+        (x.iter().map(|&v| (v as f64 - m).powi(2)).sum::<f64>() / k as f64).sqrt() as f32
+    };
+    let mut c = vec![0.0f64; col::COUNT];
+    for (at, t) in tg.part_sums() {
+        c[at] = f32s(t)[0] as f64;
+    }
+    let got = [
+        col::std(&c, col::ADV_EXT, col::ADV_EXT_SQ, k as f64),
+        col::std(&c, col::ADV_INT, col::ADV_INT_SQ, k as f64),
+    ];
+    close(&got, &[direct(&e), direct(&i)], 1e-4);
+    assert!(got[0] > 0.0 && got[1] > 0.0, "{got:?}");
+    // One value head: the terms are not apart, and there is nothing to sum.
+    let one = targets(
+        &cfg,
+        t2(vec![0.0; k], t_len),
+        t2(wave(0.7, k), t_len),
+        t2(wave(1.3, k + n), t_len + 1),
+        None,
+        t2(vec![0.0; k], t_len),
+        None,
+        ValueTarget::LambdaReturn,
+    );
+    assert!(one.parts.is_none() && one.part_sums().is_empty());
+}
+
 /// Every `q_t = γ q_t−1 + r_t` of every env, in f64, with optional resets.
 fn direct_moments(
     batches: &[Vec<f32>],
@@ -380,6 +440,7 @@ fn normaliser_and_second_value_head_survive_a_checkpoint_exactly() {
     assert!(a.policy().value_int.is_some());
     let s1 = a.update(&rollout(&a, 10)).unwrap();
     assert!(s1.int_reward_std > 0.0 && s1.value_loss > 0.0);
+    assert!(s1.adv_ext_std > 0.0 && s1.adv_int_std > 0.0, "{s1:?}");
     a.save(&path).unwrap();
     let mut b = Learner::load(&path, dev).unwrap();
     let (na, nb) = (a.reward_norm(), b.reward_norm());
