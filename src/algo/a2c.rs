@@ -158,6 +158,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
     ])?;
     let tn = (t_len * n) as f64;
     let count = (extra[0] as f64).max(1.0);
+    let (adv_ext_std, adv_int_std) = col::advantage_stds(&c, tn);
     let stats = UpdateStats {
         total_loss: c[col::TOTAL] as f32,
         policy_loss: (c[col::POLICY] / tn) as f32,
@@ -176,8 +177,8 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         clip_frac: 0.0,
         int_reward_std: extra[3],
         optimizer_steps: 1,
-        adv_ext_std: col::std(&c, col::ADV_EXT, col::ADV_EXT_SQ, tn),
-        adv_int_std: col::std(&c, col::ADV_INT, col::ADV_INT_SQ, tn),
+        adv_ext_std,
+        adv_int_std,
     };
     check_finite(&stats, l.updates)?;
     let lr = l.current_lr();

@@ -245,6 +245,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
     let tn = (t_len * n) as f64;
     let passes = tn * cfg.epochs as f64;
     let count = (extra[0] as f64).max(1.0) * cur_epochs as f64;
+    let (adv_ext_std, adv_int_std) = col::advantage_stds(&c, tn);
     let stats = UpdateStats {
         total_loss: (c[col::TOTAL] / steps as f64) as f32,
         policy_loss: (c[col::POLICY] / passes) as f32,
@@ -263,8 +264,8 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         clip_frac: (c[col::CLIPPED] / passes) as f32,
         int_reward_std: extra[3],
         optimizer_steps: steps,
-        adv_ext_std: col::std(&c, col::ADV_EXT, col::ADV_EXT_SQ, tn),
-        adv_int_std: col::std(&c, col::ADV_INT, col::ADV_INT_SQ, tn),
+        adv_ext_std,
+        adv_int_std,
     };
     if let Err(e) = check_finite(&stats, l.updates) {
         let models;

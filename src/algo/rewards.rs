@@ -548,6 +548,15 @@ pub mod col {
         let mean = c[sum] / n;
         (c[sq] / n - mean * mean).max(0.0).sqrt() as f32
     }
+
+    /// The stds of the extrinsic and intrinsic advantage terms over `n` transitions, from the
+    /// column sums of [`super::Targets::part_sums`] (0 and 0 with one value head).
+    pub fn advantage_stds(c: &[f64], n: f64) -> (f32, f32) {
+        (
+            std(c, ADV_EXT, ADV_EXT_SQ, n),
+            std(c, ADV_INT, ADV_INT_SQ, n),
+        )
+    }
 }
 
 /// Device scalars gathered over an update's passes, read back in one transfer.

@@ -245,10 +245,8 @@ fn advantage_terms_add_up_to_the_advantage_and_their_stds_are_direct() {
     for (at, t) in tg.part_sums() {
         c[at] = f32s(t)[0] as f64;
     }
-    let got = [
-        col::std(&c, col::ADV_EXT, col::ADV_EXT_SQ, k as f64),
-        col::std(&c, col::ADV_INT, col::ADV_INT_SQ, k as f64),
-    ];
+    let (se, si) = col::advantage_stds(&c, k as f64);
+    let got = [se, si];
     close(&got, &[direct(&e), direct(&i)], 1e-4);
     assert!(got[0] > 0.0 && got[1] > 0.0, "{got:?}");
     // One value head: the terms are not apart, and there is nothing to sum.
