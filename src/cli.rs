@@ -111,7 +111,8 @@ pub struct BenchLearnArgs {
     /// Curiosity: icm, pixels, rnd, none, noise-uniform, noise-gaussian, noise-laplace.
     #[arg(long, value_enum, default_value_t = gpucur::algo::Curiosity::Icm)]
     pub curiosity: gpucur::algo::Curiosity,
-    /// Hyper-parameter preset: reference, paper or fast (fast times PPO's update).
+    /// Hyper-parameter preset: reference, paper, fast or explore (fast and explore time PPO's
+    /// update).
     #[arg(long, value_enum, default_value_t = gpucur::algo::Preset::Reference)]
     pub preset: gpucur::algo::Preset,
     /// Comma-separated env counts N, e.g. 16,64,256.
@@ -235,8 +236,9 @@ pub struct RenderArgs {
 #[derive(Debug, Clone, Args)]
 pub struct LearnerArgs {
     /// Settings to start from: fast (the recommended recipe: PPO, normalised non-episodic
-    /// curiosity, feed-forward policy), reference (the reference code's A3C) or paper (the
-    /// paper's text).
+    /// curiosity, feed-forward policy), explore (fast for sparse rewards: the ICM trains 32×
+    /// more often, γ 0.999, intrinsic weight 0.03), reference (the reference code's A3C) or
+    /// paper (the paper's text).
     #[arg(long, value_enum, default_value_t = gpucur::algo::Preset::Fast)]
     pub preset: gpucur::algo::Preset,
     /// Intrinsic reward: icm, pixels, rnd, none, noise-uniform, noise-gaussian, noise-laplace.

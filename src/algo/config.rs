@@ -100,15 +100,21 @@ pub enum Preset {
     /// discounted sum, a non-episodic intrinsic return on its own value head, feed-forward
     /// policy, rollouts of 128 steps (see [`LearnerConfig::preset`]).
     Fast,
+    /// `fast` for sparse rewards: the curiosity network trains apart from the policy, 64
+    /// minibatches × 4 epochs per rollout (`icm_minibatches`, `icm_epochs`), the extrinsic return
+    /// discounted by 0.999, and the intrinsic advantage weighted 0.03 instead of 0.1. The recipe
+    /// that solved maze sparse at 64 envs in two seeds of three (docs/results.md); its update
+    /// costs about twice `fast`'s.
+    Explore,
 }
 
 impl Preset {
     /// Steps per env between updates that the preset is tuned for (`--rollout`'s default):
-    /// 20 for `reference` and `paper` (the reference code's), 128 for `fast`.
+    /// 20 for `reference` and `paper` (the reference code's), 128 for `fast` and `explore`.
     pub fn rollout(self) -> usize {
         match self {
             Preset::Reference | Preset::Paper => 20,
-            Preset::Fast => 128,
+            Preset::Fast | Preset::Explore => 128,
         }
     }
 }
@@ -119,6 +125,7 @@ impl std::fmt::Display for Preset {
             Preset::Reference => "reference",
             Preset::Paper => "paper",
             Preset::Fast => "fast",
+            Preset::Explore => "explore",
         })
     }
 }
@@ -281,7 +288,7 @@ impl LearnerConfig {
         let (lr, policy_weight, icm_scale) = match preset {
             Preset::Reference => (1e-4, 1.0, 10.0),
             Preset::Paper => (1e-3, 0.1, 1.0),
-            Preset::Fast => (3e-4, 1.0, 1.0),
+            Preset::Fast | Preset::Explore => (3e-4, 1.0, 1.0),
         };
         let base = LearnerConfig {
             policy: PolicyKind::Lstm,
@@ -329,26 +336,40 @@ impl LearnerConfig {
             episodic_eps: crate::algo::episodic::KERNEL_EPS,
             int_action_baseline: false,
         };
+        let fast = LearnerConfig {
+            policy: PolicyKind::Ff,
+            algo: Algo::Ppo,
+            clip_coef: 0.1,
+            norm_adv: true,
+            int_reward_norm: true,
+            int_norm_window: 100_000,
+            icm_epochs: 1,
+            ext_coef: 2.0,
+            // At 1 the normalised bonus drove the policy onto turning in place (maze dense,
+            // seed 0: 84% turns at 115k steps, success below random); at 0.1 it explores
+            // more rooms than the random policy and finds the goal more often.
+            int_coef: 0.1,
+            int_episodic: false,
+            loss_scale: 1.0,
+            grad_clip: 0.5,
+            gae_lambda: 0.95,
+            ..base.clone()
+        };
         match preset {
             Preset::Reference | Preset::Paper => base,
-            Preset::Fast => LearnerConfig {
-                policy: PolicyKind::Ff,
-                algo: Algo::Ppo,
-                clip_coef: 0.1,
-                norm_adv: true,
-                int_reward_norm: true,
-                int_norm_window: 100_000,
-                icm_epochs: 1,
-                ext_coef: 2.0,
-                // At 1 the normalised bonus drove the policy onto turning in place (maze dense,
-                // seed 0: 84% turns at 115k steps, success below random); at 0.1 it explores
-                // more rooms than the random policy and finds the goal more often.
-                int_coef: 0.1,
-                int_episodic: false,
-                loss_scale: 1.0,
-                grad_clip: 0.5,
-                gae_lambda: 0.95,
-                ..base
+            Preset::Fast => fast,
+            // Maze sparse, 64 envs, seed 0 of the seventh sitting: with the ICM on the policy's
+            // 8 minibatches (one Adam step per 1,024 transitions) its error tracked the policy's
+            // own turning and the policy stayed in the spawn room; 256 steps per rollout kept it
+            // exploring. γ 0.999 keeps the goal's +2 worth following from several hundred steps
+            // away, and with the intrinsic weight at 0.1 the policy left the goal again once
+            // found (docs/results.md, seventh and eighth sittings).
+            Preset::Explore => LearnerConfig {
+                icm_minibatches: 64,
+                icm_epochs: 4,
+                gamma: 0.999,
+                int_coef: 0.03,
+                ..fast
             },
         }
     }
@@ -365,7 +386,7 @@ impl LearnerConfig {
                 Preset::Reference => 40.0,
                 Preset::Paper => 4.0,
                 // PPO: the ICM-pixels model has its own Adam, so only the clip sees the scale.
-                Preset::Fast => 1.0,
+                Preset::Fast | Preset::Explore => 1.0,
             };
         }
         cfg
@@ -611,7 +632,12 @@ mod tests {
 
     #[test]
     fn presets_validate() {
-        for p in [Preset::Reference, Preset::Paper, Preset::Fast] {
+        for p in [
+            Preset::Reference,
+            Preset::Paper,
+            Preset::Fast,
+            Preset::Explore,
+        ] {
             for e in [EnvKind::Maze, EnvKind::Platformer] {
                 for c in [
                     Curiosity::Icm,
@@ -635,5 +661,21 @@ mod tests {
             .map(|&n| c.minibatches_for(n))
             .collect();
         assert_eq!(got, vec![1, 2, 4, 4, 8, 32, 512]);
+    }
+
+    #[test]
+    fn explore_is_fast_with_four_fields_changed() {
+        for e in [EnvKind::Maze, EnvKind::Platformer] {
+            let x = LearnerConfig::preset(Preset::Explore, e);
+            let want = LearnerConfig {
+                icm_minibatches: 64,
+                icm_epochs: 4,
+                gamma: 0.999,
+                int_coef: 0.03,
+                ..LearnerConfig::preset(Preset::Fast, e)
+            };
+            assert_eq!(x, want);
+            assert_eq!(Preset::Explore.rollout(), Preset::Fast.rollout());
+        }
     }
 }
