@@ -675,7 +675,7 @@ mod tests {
                 ..LearnerConfig::preset(Preset::Fast, e)
             };
             assert_eq!(x, want);
-            assert_eq!(Preset::Explore.rollout(), Preset::Fast.rollout());
         }
+        assert_eq!(Preset::Explore.rollout(), Preset::Fast.rollout());
     }
 }
