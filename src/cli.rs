@@ -235,12 +235,12 @@ pub struct RenderArgs {
 /// Learner hyper-parameters; each overrides the preset's value when given.
 #[derive(Debug, Clone, Args)]
 pub struct LearnerArgs {
-    /// Settings to start from: fast (the recommended recipe: PPO, normalised non-episodic
-    /// curiosity, feed-forward policy), explore (fast for sparse rewards: the ICM trains 32×
-    /// more often, γ 0.999, intrinsic weight 0.03), reference (the reference code's A3C) or
-    /// paper (the paper's text).
-    #[arg(long, value_enum, default_value_t = gpucur::algo::Preset::Fast)]
-    pub preset: gpucur::algo::Preset,
+    /// Settings to start from: fast (PPO, normalised non-episodic curiosity, feed-forward
+    /// policy), explore (fast for sparse rewards: the ICM trains 32× more often, γ 0.999,
+    /// intrinsic weight 0.03), reference (the reference code's A3C) or paper (the paper's
+    /// text) [the recommended one: explore for maze sparse and very-sparse, fast otherwise].
+    #[arg(long, value_enum)]
+    pub preset: Option<gpucur::algo::Preset>,
     /// Intrinsic reward: icm, pixels, rnd, none, noise-uniform, noise-gaussian, noise-laplace.
     #[arg(long, value_enum, default_value_t = gpucur::algo::Curiosity::Icm)]
     pub curiosity: gpucur::algo::Curiosity,
@@ -387,6 +387,14 @@ pub struct LearnerArgs {
     /// Hidden layer of the ICM's inverse and forward models [256].
     #[arg(long)]
     pub icm_hidden: Option<usize>,
+}
+
+impl LearnerArgs {
+    /// `--preset`, or the one recommended for `env` when it is not given.
+    pub fn preset_for(&self, env: &gpucur::env::EnvConfig) -> gpucur::algo::Preset {
+        self.preset
+            .unwrap_or_else(|| gpucur::algo::Preset::recommended(env))
+    }
 }
 
 #[derive(Debug, Args)]

@@ -9,7 +9,7 @@ use anyhow::{Context, Result, bail};
 use clap::parser::ValueSource;
 use clap::{ArgMatches, CommandFactory, FromArgMatches};
 use cli::{BenchCommand, Cli, Command};
-use gpucur::env::EnvKind;
+use gpucur::env::{EnvConfig, EnvKind};
 use gpucur::gpu::Backend;
 use gpucur::train::run_dir::{self, RunDir};
 use gpucur::train::{Outcome, TrainConfig, Trainer};
@@ -96,8 +96,8 @@ fn fit_minibatches(c: &mut gpucur::algo::LearnerConfig, a: &cli::LearnerArgs, nu
     }
 }
 
-fn learner_config(a: &cli::LearnerArgs, env: EnvKind) -> Result<gpucur::algo::LearnerConfig> {
-    let mut c = gpucur::algo::LearnerConfig::preset_with(a.preset, env, a.curiosity);
+fn learner_config(a: &cli::LearnerArgs, env: &EnvConfig) -> Result<gpucur::algo::LearnerConfig> {
+    let mut c = gpucur::algo::LearnerConfig::preset_with(a.preset_for(env), env.kind, a.curiosity);
     macro_rules! set {
         ($($f:ident),*) => { $( if let Some(v) = a.$f { c.$f = v; } )* };
     }
@@ -207,7 +207,8 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
         (t, dir)
     } else {
         let env = a.env.to_config();
-        let mut learner = learner_config(&a.learner, env.kind)?;
+        let preset = a.learner.preset_for(&env);
+        let mut learner = learner_config(&a.learner, &env)?;
         let backend = resolve_backend(a.backend, false)?;
         // 64 on the CPU: the envs at which the fast preset is measured to solve maze dense within
         // 30 minutes alone (docs/results.md).
@@ -221,10 +222,10 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
             env,
             num_envs,
             total_steps: steps,
-            rollout: a.rollout.unwrap_or(a.learner.preset.rollout()),
+            rollout: a.rollout.unwrap_or(preset.rollout()),
             seed: a.seed,
             backend: a.backend,
-            preset: a.learner.preset,
+            preset,
             learner,
             checkpoint_every: a.checkpoint_every,
             checkpoint_minutes: a.checkpoint_minutes,
@@ -478,7 +479,8 @@ fn eval(a: cli::EvalArgs, m: &ArgMatches) -> Result<()> {
 
 fn bench_train(a: cli::BenchTrainArgs) -> Result<()> {
     let env = a.env.to_config();
-    let learner = learner_config(&a.learner, env.kind)?;
+    let preset = a.learner.preset_for(&env);
+    let learner = learner_config(&a.learner, &env)?;
     let backend = resolve_backend(a.backend, false)?;
     let counts = gpucur::bench::parse_list(&a.envs).context("--envs")?;
     if a.updates == 0 {
@@ -503,10 +505,10 @@ fn bench_train(a: cli::BenchTrainArgs) -> Result<()> {
             env: env.clone(),
             num_envs: n,
             total_steps: u64::MAX / 2,
-            rollout: a.rollout.unwrap_or(a.learner.preset.rollout()),
+            rollout: a.rollout.unwrap_or(preset.rollout()),
             seed: 0,
             backend: a.backend,
-            preset: a.learner.preset,
+            preset,
             learner,
             checkpoint_every: 0,
             checkpoint_minutes: 0.0,

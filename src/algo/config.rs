@@ -3,7 +3,7 @@
 //!
 //! [`LearnerConfig::default`] is `LearnerConfig::preset(Preset::Reference, EnvKind::Maze)`.
 
-use crate::env::EnvKind;
+use crate::env::{EnvConfig, EnvKind};
 use crate::error::{Error, Result};
 use crate::model::ModelConfig;
 use crate::model::policy::PolicyKind;
@@ -115,6 +115,18 @@ impl Preset {
         match self {
             Preset::Reference | Preset::Paper => 20,
             Preset::Fast | Preset::Explore => 128,
+        }
+    }
+
+    /// The preset `gpucur train` uses when `--preset` is not given: `explore` on the maze's
+    /// `sparse` and `very-sparse` tasks, `fast` on everything else. Each is the one measured to
+    /// solve its task on the CPU (docs/results.md): `fast` solved dense in 3 of 3 seeds within
+    /// 30 minutes but collapses on sparse; `explore` solved sparse and very sparse but collapsed
+    /// on dense (seed 0: 0.035 after 30 minutes).
+    pub fn recommended(env: &EnvConfig) -> Preset {
+        match (env.kind, env.task.as_str()) {
+            (EnvKind::Maze, "sparse" | "very-sparse") => Preset::Explore,
+            _ => Preset::Fast,
         }
     }
 }
@@ -651,6 +663,28 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn recommended_preset_is_explore_on_sparse_maze_tasks_only() {
+        let env = |kind, task: &str| EnvConfig {
+            kind,
+            task: task.into(),
+            ..EnvConfig::default()
+        };
+        let got: Vec<Preset> = [
+            env(EnvKind::Maze, "dense"),
+            env(EnvKind::Maze, "sparse"),
+            env(EnvKind::Maze, "very-sparse"),
+            env(EnvKind::Platformer, "sparse"),
+        ]
+        .iter()
+        .map(Preset::recommended)
+        .collect();
+        assert_eq!(
+            got,
+            vec![Preset::Fast, Preset::Explore, Preset::Explore, Preset::Fast]
+        );
     }
 
     #[test]

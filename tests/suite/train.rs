@@ -450,6 +450,8 @@ fn cli_trains_resumes_and_evaluates() {
     args.extend(common);
     let (ok, msg) = gpucur(&args);
     assert!(ok, "{msg}");
+    // Without --preset, dense trains with the recommended `fast`.
+    assert_eq!(saved_preset(&dir), "fast");
     let (ok, msg) = gpucur(&["train", "--out", out, "--backend", "cpu", "--steps", "20"]);
     assert!(!ok && msg.contains("already holds a run"), "{msg}");
     let (ok, msg) = gpucur(&[
@@ -496,6 +498,55 @@ fn cli_trains_resumes_and_evaluates() {
     }
     assert_eq!(v["episodes"], 2);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The preset a run directory's config.json records.
+fn saved_preset(dir: &std::path::Path) -> String {
+    let cfg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("config.json")).unwrap()).unwrap();
+    cfg["config"]["preset"].as_str().unwrap().to_string()
+}
+
+/// `gpucur train` without `--preset` picks `explore` on maze sparse and very sparse; an explicit
+/// `--preset` wins.
+#[test]
+fn cli_default_preset_follows_the_task() {
+    for (task, preset, want) in [
+        ("sparse", None, "explore"),
+        ("very-sparse", None, "explore"),
+        ("sparse", Some("fast"), "fast"),
+    ] {
+        let dir = tmp(&format!("cli-preset-{task}-{want}"));
+        let out = dir.to_str().unwrap();
+        let mut args = vec![
+            "train",
+            "--backend",
+            "cpu",
+            "--envs",
+            "2",
+            "--rollout",
+            "5",
+            "--steps",
+            "10",
+            "--timeout-tics",
+            "80",
+            "--task",
+            task,
+            "--out",
+            out,
+        ];
+        if let Some(p) = preset {
+            args.extend(["--preset", p]);
+        }
+        let (ok, msg) = gpucur(&args);
+        assert!(ok, "{msg}");
+        assert_eq!(
+            saved_preset(&dir),
+            want,
+            "--task {task}, --preset {preset:?}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
 
 /// An env batch saved mid-run continues exactly, on either path, and a CPU batch's state
