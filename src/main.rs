@@ -9,7 +9,7 @@ use anyhow::{Context, Result, bail};
 use clap::parser::ValueSource;
 use clap::{ArgMatches, CommandFactory, FromArgMatches};
 use cli::{BenchCommand, Cli, Command};
-use gpucur::env::{EnvConfig, EnvKind};
+use gpucur::env::EnvKind;
 use gpucur::gpu::Backend;
 use gpucur::train::run_dir::{self, RunDir};
 use gpucur::train::{Outcome, TrainConfig, Trainer};
@@ -96,8 +96,12 @@ fn fit_minibatches(c: &mut gpucur::algo::LearnerConfig, a: &cli::LearnerArgs, nu
     }
 }
 
-fn learner_config(a: &cli::LearnerArgs, env: &EnvConfig) -> Result<gpucur::algo::LearnerConfig> {
-    let mut c = gpucur::algo::LearnerConfig::preset_with(a.preset_for(env), env.kind, a.curiosity);
+fn learner_config(
+    a: &cli::LearnerArgs,
+    preset: gpucur::algo::Preset,
+    env: EnvKind,
+) -> Result<gpucur::algo::LearnerConfig> {
+    let mut c = gpucur::algo::LearnerConfig::preset_with(preset, env, a.curiosity);
     macro_rules! set {
         ($($f:ident),*) => { $( if let Some(v) = a.$f { c.$f = v; } )* };
     }
@@ -208,7 +212,7 @@ fn train(a: cli::TrainArgs, m: &ArgMatches) -> Result<()> {
     } else {
         let env = a.env.to_config();
         let preset = a.learner.preset_for(&env);
-        let mut learner = learner_config(&a.learner, &env)?;
+        let mut learner = learner_config(&a.learner, preset, env.kind)?;
         let backend = resolve_backend(a.backend, false)?;
         // 64 on the CPU: the envs at which the fast preset is measured to solve maze dense within
         // 30 minutes alone (docs/results.md).
@@ -480,7 +484,7 @@ fn eval(a: cli::EvalArgs, m: &ArgMatches) -> Result<()> {
 fn bench_train(a: cli::BenchTrainArgs) -> Result<()> {
     let env = a.env.to_config();
     let preset = a.learner.preset_for(&env);
-    let learner = learner_config(&a.learner, &env)?;
+    let learner = learner_config(&a.learner, preset, env.kind)?;
     let backend = resolve_backend(a.backend, false)?;
     let counts = gpucur::bench::parse_list(&a.envs).context("--envs")?;
     if a.updates == 0 {

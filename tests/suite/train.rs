@@ -89,8 +89,7 @@ fn short_cpu_run_writes_config_metrics_and_a_checkpoint_eval_loads() {
     assert_eq!(seen, 4);
 
     // config.json: the resolved config, version, backend, adapter.
-    let cfg: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("config.json")).unwrap()).unwrap();
+    let cfg = config_json(&dir);
     for key in ["gpucur_version", "backend", "adapter", "config", "env_spec"] {
         assert!(cfg.get(key).is_some(), "config.json lacks {key}");
     }
@@ -500,11 +499,17 @@ fn cli_trains_resumes_and_evaluates() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A run directory's config.json.
+fn config_json(dir: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("config.json")).unwrap()).unwrap()
+}
+
 /// The preset a run directory's config.json records.
 fn saved_preset(dir: &std::path::Path) -> String {
-    let cfg: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("config.json")).unwrap()).unwrap();
-    cfg["config"]["preset"].as_str().unwrap().to_string()
+    config_json(dir)["config"]["preset"]
+        .as_str()
+        .unwrap()
+        .to_string()
 }
 
 /// `gpucur train` without `--preset` picks `explore` on maze sparse and very sparse; an explicit
