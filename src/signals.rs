@@ -1,9 +1,13 @@
 //! Stop requests: SIGINT (Ctrl-C) and SIGTERM (what cluster schedulers and `kill` send) both
 //! ask the running command to stop cleanly; `train` finishes its update, writes a checkpoint,
-//! and exits with `128 + signal`. A second signal exits at once.
+//! and exits with `128 + signal`. A second signal exits at once, unless it comes within
+//! [`REPEAT_GRACE`] of the first: GNU `timeout` (without `--foreground`) sends its signal to the
+//! command and then to its own process group, which holds the command too, so one stop request
+//! can arrive twice a few microseconds apart.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use signal_hook::consts::{SIGINT, SIGTERM};
@@ -16,6 +20,10 @@ pub struct Stop {
     pub flag: Arc<AtomicBool>,
     signal: Arc<AtomicI32>,
 }
+
+/// A signal this soon after the first is the same stop request delivered twice (see the module
+/// doc), not a request to exit at once.
+pub const REPEAT_GRACE: Duration = Duration::from_secs(1);
 
 /// A signal's name for messages.
 fn name(sig: i32) -> &'static str {
@@ -56,14 +64,22 @@ pub fn install(what: &'static str) -> Result<Stop> {
     std::thread::Builder::new()
         .name("signals".into())
         .spawn(move || {
+            let mut first: Option<Instant> = None;
             for sig in signals.forever() {
-                if s.flag.load(Ordering::SeqCst) {
+                if let Some(t) = first {
+                    if t.elapsed() < REPEAT_GRACE {
+                        continue;
+                    }
                     eprintln!("second signal ({}): exiting at once", name(sig));
                     std::process::exit(128 + sig);
                 }
+                first = Some(Instant::now());
                 s.signal.store(sig, Ordering::SeqCst);
                 s.flag.store(true, Ordering::SeqCst);
-                eprintln!("\n{}: {what} (signal again to exit at once)", name(sig));
+                eprintln!(
+                    "\n{}: {what} (signal again, a second or more from now, to exit at once)",
+                    name(sig)
+                );
             }
         })
         .context("starting the signal thread")?;

@@ -306,13 +306,22 @@ fn sigterm_checkpoints_the_current_update_and_exits() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Ctrl-C (SIGINT) stops the same way with status 130; a second signal during the stop exits
-/// at once, without waiting for the update.
+/// Ctrl-C (SIGINT) stops the same way with status 130. The same signal twice within
+/// `REPEAT_GRACE` (1 s; GNU `timeout` sends its signal to the command and then to its process
+/// group) is one stop request: the run still writes its checkpoint. A second signal 1.5 s after
+/// the first, while the update runs, exits at once.
 #[test]
 fn sigint_stops_with_130_and_a_second_signal_exits_at_once() {
-    for twice in [false, true] {
-        let dir = tmp(&format!("sigint-{twice}"));
-        // Updates of a few hundred ms, so that the second signal comes while one runs.
+    // (case, delay before a second signal if any)
+    let cases = [
+        ("once", None),
+        ("repeat", Some(Duration::from_millis(1))),
+        ("twice", Some(Duration::from_millis(1500))),
+    ];
+    for (case, second) in cases {
+        let dir = tmp(&format!("sigint-{case}"));
+        // The `fast` preset at 64 envs × 128 steps: updates of a few seconds on 2 cores, so that
+        // a signal 1.5 s after the first row lands while an update runs.
         let mut child = Command::new(env!("CARGO_BIN_EXE_gpucur"))
             .args([
                 "train",
@@ -323,7 +332,7 @@ fn sigint_stops_with_130_and_a_second_signal_exits_at_once() {
                 "--task",
                 "dense",
             ])
-            .args(["--envs", "32", "--rollout", "20", "--channels", "16"])
+            .args(["--preset", "fast", "--envs", "64", "--channels", "16"])
             .arg("--out")
             .arg(&dir)
             .stderr(std::process::Stdio::piped())
@@ -331,21 +340,21 @@ fn sigint_stops_with_130_and_a_second_signal_exits_at_once() {
             .unwrap();
         let t0 = Instant::now();
         while rows(&dir).is_empty() {
-            assert!(t0.elapsed() < Duration::from_secs(120), "no progress");
+            assert!(t0.elapsed() < Duration::from_secs(300), "no progress");
             std::thread::sleep(Duration::from_millis(20));
         }
         let pid = child.id() as libc::pid_t;
         // SAFETY: kill(2) on our own, still running, child.
         unsafe { libc::kill(pid, libc::SIGINT) };
-        if twice {
-            std::thread::sleep(Duration::from_millis(5));
+        if let Some(d) = second {
+            std::thread::sleep(d);
             // SAFETY: as above; a stopping child waits for its update to end.
             unsafe { libc::kill(pid, libc::SIGTERM) };
         }
         let status = child.wait().unwrap();
         let mut err = String::new();
         std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
-        if twice {
+        if case == "twice" {
             assert_eq!(status.code(), Some(143), "{err}");
             assert!(
                 err.contains("second signal (SIGTERM): exiting at once"),
@@ -353,8 +362,12 @@ fn sigint_stops_with_130_and_a_second_signal_exits_at_once() {
             );
             assert!(!err.contains("stopped by"), "{err}");
         } else {
-            assert_eq!(status.code(), Some(130), "{err}");
-            assert!(err.contains("stopped by Ctrl-C (SIGINT) at step"), "{err}");
+            assert_eq!(status.code(), Some(130), "{case}: {err}");
+            assert!(
+                err.contains("stopped by Ctrl-C (SIGINT) at step"),
+                "{case}: {err}"
+            );
+            assert!(!err.contains("second signal"), "{case}: {err}");
             let last = rows(&dir).last().unwrap()["update"].as_u64().unwrap();
             let ckpt = run_dir::list_checkpoints(&dir).unwrap().pop().unwrap();
             assert_eq!(ckpt, dir.join(format!("checkpoints/ckpt_{last:09}.bin")));
