@@ -592,9 +592,8 @@ impl LearnerConfig {
         }
     }
 
-    /// Minibatches per PPO epoch for `num_envs` envs when the user does not set them: at least
-    /// `minibatches`, one per [`ENVS_PER_MINIBATCH`] envs beyond that (optimiser steps grow with
-    /// the batch instead of one step covering 4096 envs), and at most one per env.
+    /// PPO epochs in which the curiosity network trains: `icm_epochs`, or every epoch when it
+    /// is 0, and never more than `epochs`.
     pub fn curiosity_epochs(&self) -> usize {
         match self.icm_epochs {
             0 => self.epochs,
