@@ -312,16 +312,29 @@ fn sigterm_checkpoints_the_current_update_and_exits() {
 /// the first, while the update runs, exits at once.
 #[test]
 fn sigint_stops_with_130_and_a_second_signal_exits_at_once() {
-    // (case, delay before a second signal if any)
-    let cases = [
-        ("once", None),
-        ("repeat", Some(Duration::from_millis(1))),
-        ("twice", Some(Duration::from_millis(1500))),
+    // Short updates where the stop only has to finish one; for "twice", the `fast` preset at
+    // 64 envs × 512 steps (32,768 transitions, about 10 s per rollout and update on 2 cores),
+    // so that a signal 1.5 s after the first row lands while the update runs on a machine
+    // several times faster too.
+    let short = ["--envs", "32", "--rollout", "20", "--channels", "16"];
+    let long = [
+        "--preset",
+        "fast",
+        "--envs",
+        "64",
+        "--rollout",
+        "512",
+        "--channels",
+        "16",
     ];
-    for (case, second) in cases {
+    // (case, size, delay before a second signal if any)
+    let cases = [
+        ("once", &short[..], None),
+        ("repeat", &short[..], Some(Duration::from_millis(1))),
+        ("twice", &long[..], Some(Duration::from_millis(1500))),
+    ];
+    for (case, size, second) in cases {
         let dir = tmp(&format!("sigint-{case}"));
-        // The `fast` preset at 64 envs × 128 steps: updates of a few seconds on 2 cores, so that
-        // a signal 1.5 s after the first row lands while an update runs.
         let mut child = Command::new(env!("CARGO_BIN_EXE_gpucur"))
             .args([
                 "train",
@@ -332,7 +345,7 @@ fn sigint_stops_with_130_and_a_second_signal_exits_at_once() {
                 "--task",
                 "dense",
             ])
-            .args(["--preset", "fast", "--envs", "64", "--channels", "16"])
+            .args(size)
             .arg("--out")
             .arg(&dir)
             .stderr(std::process::Stdio::piped())
@@ -340,7 +353,7 @@ fn sigint_stops_with_130_and_a_second_signal_exits_at_once() {
             .unwrap();
         let t0 = Instant::now();
         while rows(&dir).is_empty() {
-            assert!(t0.elapsed() < Duration::from_secs(300), "no progress");
+            assert!(t0.elapsed() < Duration::from_secs(120), "no progress");
             std::thread::sleep(Duration::from_millis(20));
         }
         let pid = child.id() as libc::pid_t;
