@@ -23,6 +23,7 @@
 //! - [`experiment`]: the paper's experiments as plans of runs, and their summaries.
 //! - [`viz`]: `gpucur coverage` and `gpucur video` (pictures of what a policy does).
 //! - [`report`]: learning curves of run directories (`gpucur plot`).
+//! - [`provenance`]: the commit and host recorded beside every run and benchmark.
 
 pub mod algo;
 pub mod bench;
@@ -34,6 +35,7 @@ pub mod gpu;
 pub mod interop;
 pub mod learner;
 pub mod model;
+pub mod provenance;
 pub mod report;
 pub mod train;
 pub mod viz;

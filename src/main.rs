@@ -481,6 +481,23 @@ fn eval(a: cli::EvalArgs, m: &ArgMatches) -> Result<()> {
     Ok(())
 }
 
+/// The binary's commit and the host, first line of every `gpucur bench` (on stderr under
+/// `--json`, so stdout stays one JSON object per line): bench numbers depend on both.
+fn print_provenance(json: bool) {
+    let b = gpucur::provenance::build();
+    let line = format!(
+        "build {} ({}) · host {}",
+        b.commit,
+        b.profile,
+        gpucur::provenance::host()
+    );
+    if json {
+        eprintln!("{line}");
+    } else {
+        println!("{line}");
+    }
+}
+
 fn bench_train(a: cli::BenchTrainArgs) -> Result<()> {
     let env = a.env.to_config();
     let preset = a.learner.preset_for(&env);
@@ -490,6 +507,7 @@ fn bench_train(a: cli::BenchTrainArgs) -> Result<()> {
     if a.updates == 0 {
         bail!("--updates must be at least 1");
     }
+    print_provenance(a.json);
     if !a.json {
         println!(
             "bench train: {} {} on {}",
@@ -545,6 +563,7 @@ fn bench_env(a: cli::BenchEnvArgs) -> Result<()> {
         anyhow::bail!("--steps must be at least 1");
     }
     let device = backend.describe();
+    print_provenance(a.json);
     if !a.json {
         println!("env {} task {} on {}", cfg.kind, cfg.task_label(), device);
         println!(
@@ -609,6 +628,7 @@ fn bench_learn(a: cli::BenchLearnArgs) -> Result<()> {
         ),
         Backend::Wgpu(ctx) => ctx.describe(),
     };
+    print_provenance(a.json);
     if !a.json {
         println!(
             "learner {} policy, {} curiosity, {} actions on {}",

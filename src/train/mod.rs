@@ -129,6 +129,8 @@ pub enum Outcome {
 pub fn config_json(t: &Trainer) -> serde_json::Value {
     serde_json::json!({
         "gpucur_version": crate::VERSION,
+        "build": crate::provenance::build(),
+        "host": crate::provenance::host(),
         "backend": t.backend.name(),
         "adapter": t.backend.describe(),
         "env_spec": t.driver.env.spec(),
@@ -210,6 +212,11 @@ pub fn run(
     let base = t.progress.elapsed;
     let elapsed = || base + start.elapsed().as_secs_f64();
     let mut last_ckpt = Instant::now();
+    dir.log_session(&crate::provenance::session_row(
+        t.progress.global_step,
+        t.progress.update,
+        &t.backend.describe(),
+    ))?;
     if run_dir::list_checkpoints(&dir.path)?.is_empty() {
         save(t, dir, elapsed())?;
     }

@@ -1,6 +1,7 @@
-//! A run's directory: `config.json` (all resolved settings), `metrics.jsonl` (one row per
-//! update), and `checkpoints/` written atomically (temp file + rename), so a run that dies
-//! keeps its last checkpoint and its logs intact.
+//! A run's directory: `config.json` (all resolved settings, the build and the host),
+//! `metrics.jsonl` (one row per update), `sessions.jsonl` (one row per training session: its
+//! first step, build and host), and `checkpoints/` written atomically (temp file + rename), so
+//! a run that dies keeps its last checkpoint and its logs intact.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{BufWriter, Read, Write};
@@ -91,6 +92,14 @@ impl RunDir {
         let mp = self.path.join("metrics.jsonl");
         io(&mp, writeln!(self.metrics, "{row}"))?;
         io(&mp, self.metrics.flush())
+    }
+
+    /// Append one line to `sessions.jsonl` (where and from which build a training session
+    /// started; see [`crate::provenance::session_row`]).
+    pub fn log_session(&self, row: &serde_json::Value) -> Result<()> {
+        let p = self.path.join("sessions.jsonl");
+        let mut f = io(&p, OpenOptions::new().create(true).append(true).open(&p))?;
+        io(&p, writeln!(f, "{row}"))
     }
 
     /// Drop metrics rows whose `global_step` is beyond `global_step` (used on resume, so that

@@ -692,6 +692,26 @@ fn stop_request_checkpoints_and_resume_finishes() {
     );
     let rows = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
     assert_eq!(rows.lines().count(), 5);
+    // Each session (the start, the resume) leaves one line naming its first step, the
+    // binary's commit and the host; config.json names them for the run's start.
+    let sessions: Vec<serde_json::Value> = std::fs::read_to_string(dir.join("sessions.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(sessions.len(), 2);
+    assert_eq!(sessions[0]["update"], 0);
+    assert_eq!(sessions[1]["update"], 2);
+    assert_eq!(sessions[1]["global_step"], 20);
+    let config = run_dir::read_run_config(&dir).unwrap();
+    for s in sessions.iter().chain([&config]) {
+        assert_eq!(s["build"]["commit"], gpucur::provenance::COMMIT, "{s}");
+        assert!(s["host"]["logical_cpus"].as_u64().unwrap() >= 1, "{s}");
+        assert!(
+            s["host"]["cpu"].as_str().is_some_and(|c| !c.is_empty()),
+            "{s}"
+        );
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
