@@ -374,8 +374,6 @@ fn save_eval(dir: &Path, stdout: &[u8]) -> Result<()> {
 }
 
 fn stamp() -> String {
-    let s = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
+    let s = gpucur::provenance::unix_secs();
     format!("[{:02}:{:02}:{:02}]", s / 3600 % 24, s / 60 % 60, s % 60)
 }

@@ -121,13 +121,18 @@ fn simd() -> Vec<&'static str> {
     Vec::new()
 }
 
+/// Seconds since the Unix epoch now (0 if the clock is before it): run names, log stamps and
+/// `sessions.jsonl` rows.
+pub fn unix_secs() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs())
+}
+
 /// One line of `sessions.jsonl`: a training session's start (a new run or a `--resume`).
 pub fn session_row(global_step: u64, update: u64, backend: &str) -> serde_json::Value {
-    let unix_time = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
     serde_json::json!({
-        "unix_time": unix_time,
+        "unix_time": unix_secs(),
         "global_step": global_step,
         "update": update,
         "backend": backend,

@@ -42,10 +42,7 @@ fn open_file(p: &Path) -> std::io::Result<Box<dyn TmpFile>> {
 
 /// `{env}__{task}__{curiosity}__{seed}__{unix time}`, the default run name.
 pub fn default_run_name(env: &str, task: &str, curiosity: &str, seed: u32) -> String {
-    let t = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
+    let t = crate::provenance::unix_secs();
     format!("{env}__{task}__{curiosity}__{seed}__{t}")
 }
 
