@@ -2,6 +2,7 @@
 
 #![allow(dead_code)]
 
+use std::path::Path;
 use std::sync::Arc;
 
 use gpucur::gpu::GpuContext;
@@ -47,4 +48,13 @@ macro_rules! assert_layout {
         assert_eq!(members, rust, "member names/offsets of {} vs WGSL {}", stringify!($rust), $wgsl);
         assert_eq!(span as usize, std::mem::size_of::<$rust>(), "size of {} vs WGSL {}", stringify!($rust), $wgsl);
     }};
+}
+
+/// Every line of a JSON-lines file, each of which must parse.
+pub fn jsonl(path: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
 }

@@ -68,10 +68,9 @@ const TINY_FLAGS: &[&str] = &[
 ];
 
 fn metrics_without_time(dir: &Path) -> Vec<serde_json::Value> {
-    let text = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
-    text.lines()
-        .map(|l| {
-            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+    crate::common::jsonl(&dir.join("metrics.jsonl"))
+        .into_iter()
+        .map(|mut v| {
             let o = v.as_object_mut().unwrap();
             o.remove("time");
             o.remove("charts/SPS");

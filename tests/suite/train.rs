@@ -14,15 +14,6 @@ use gpucur::model::policy::PolicyKind;
 use gpucur::train::run_dir::{self, Container, RunDir};
 use gpucur::train::{self, TrainConfig, Trainer};
 
-/// Every line of a JSON-lines file, each of which must parse.
-fn jsonl(path: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
-}
-
 fn tmp(name: &str) -> PathBuf {
     let p = std::env::temp_dir().join(format!("gpucur-test-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&p);
@@ -106,7 +97,7 @@ fn short_cpu_run_writes_config_metrics_and_a_checkpoint_eval_loads() {
     assert_eq!(back, t.cfg);
 
     // metrics.jsonl: one row per update, the stable names, increasing global_step.
-    let rows = jsonl(&dir.join("metrics.jsonl"));
+    let rows = crate::common::jsonl(&dir.join("metrics.jsonl"));
     assert_eq!(rows.len(), 4);
     for (i, row) in rows.iter().enumerate() {
         for name in train::METRIC_NAMES {
@@ -699,7 +690,7 @@ fn stop_request_checkpoints_and_resume_finishes() {
     assert_eq!(rows.lines().count(), 5);
     // Each session (the start, the resume) leaves one line naming its first step, the
     // binary's commit and the host; config.json names them for the run's start.
-    let sessions = jsonl(&dir.join("sessions.jsonl"));
+    let sessions = crate::common::jsonl(&dir.join("sessions.jsonl"));
     assert_eq!(sessions.len(), 2);
     assert_eq!(sessions[0]["update"], 0);
     assert_eq!(sessions[1]["update"], 2);
