@@ -257,6 +257,11 @@ pub struct LearnerArgs {
     /// PPO: minibatches per epoch, each a set of whole env sequences (at most --envs) [4].
     #[arg(long)]
     pub minibatches: Option<usize>,
+    /// PPO: what a minibatch holds: envs (whole env sequences) or transitions (single steps
+    /// drawn from the whole rollout; --policy ff only; the ICM then trains on its own
+    /// minibatches of env sequences, --icm-minibatches or as many as --minibatches) [envs].
+    #[arg(long, value_enum)]
+    pub minibatch_by: Option<gpucur::algo::MinibatchBy>,
     /// PPO: the curiosity network trains in the first N epochs only; 0: all [fast 1, else 0].
     #[arg(long)]
     pub icm_epochs: Option<usize>,

@@ -129,6 +129,7 @@ fn learner_config(
         algo,
         epochs,
         minibatches,
+        minibatch_by,
         icm_epochs,
         icm_minibatches,
         clip_coef,

@@ -82,6 +82,41 @@ impl std::fmt::Display for Algo {
     }
 }
 
+/// What a PPO minibatch is made of.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    Eq,
+    clap::ValueEnum,
+    serde::Serialize,
+    serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum MinibatchBy {
+    /// Whole env sequences with their start states: any policy, and the only choice for the
+    /// LSTM, which replays each sequence from its start.
+    #[default]
+    Envs,
+    /// Single transitions drawn from the whole rollout, as CleanRL does: a feed-forward policy
+    /// only. Each minibatch then mixes every env's steps instead of a few envs' runs of
+    /// consecutive (correlated) ones. The curiosity network, which predicts each step from the
+    /// next frame, trains apart on minibatches of env sequences (`icm_minibatches`, or as many as
+    /// `minibatches` when that is 0).
+    Transitions,
+}
+
+impl std::fmt::Display for MinibatchBy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            MinibatchBy::Envs => "envs",
+            MinibatchBy::Transitions => "transitions",
+        })
+    }
+}
+
 /// Envs per PPO minibatch once a batch is larger than `minibatches` of them (see
 /// [`LearnerConfig::minibatches_for`]): 8 envs × T 128 = 1,024 transitions per optimiser step.
 pub const ENVS_PER_MINIBATCH: usize = 8;
@@ -220,8 +255,11 @@ pub struct LearnerConfig {
     /// PPO: passes over each rollout [4].
     pub epochs: usize,
     /// PPO: minibatches per epoch, each a set of whole env sequences (with their LSTM start
-    /// states), so at most the number of envs [4].
+    /// states) or of single transitions (`minibatch_by`), at most the number of envs [4].
     pub minibatches: usize,
+    /// PPO: what a minibatch is made of, whole env sequences or single transitions (feed-forward
+    /// policy only) [envs].
+    pub minibatch_by: MinibatchBy,
     /// PPO: the curiosity network trains in the first `icm_epochs` epochs only; 0: in all of
     /// them. The reference code's ICM takes one gradient step per transition, as 1 does here,
     /// and each epoch it skips saves about a tenth of the update's time [0; fast: 1].
@@ -330,6 +368,7 @@ impl LearnerConfig {
             algo: Algo::A2c,
             epochs: 4,
             minibatches: 4,
+            minibatch_by: MinibatchBy::Envs,
             icm_epochs: 0,
             icm_minibatches: 0,
             clip_coef: 0.2,
@@ -508,6 +547,13 @@ impl LearnerConfig {
                     self.clip_coef
                 ));
             }
+            if self.minibatch_by == MinibatchBy::Transitions && self.policy != PolicyKind::Ff {
+                return bad(format!(
+                    "--minibatch-by transitions needs --policy ff (policy is {}): the LSTM \
+                     replays whole env sequences from their start states",
+                    self.policy
+                ));
+            }
         } else if self.icm_minibatches > 0 {
             return bad(format!(
                 "icm_minibatches applies to ppo only (algo is {}): A2C takes one step of \
@@ -589,6 +635,16 @@ impl LearnerConfig {
             k: self.episodic_k,
             recent: self.episodic_recent,
             eps: self.episodic_eps,
+        }
+    }
+
+    /// PPO: minibatches of env sequences per epoch in which the curiosity network trains apart
+    /// from the policy: `icm_minibatches`, or with transition minibatches and
+    /// `icm_minibatches` 0, `minibatches`; 0 when it trains on the policy's minibatches.
+    pub fn curiosity_minibatches(&self) -> usize {
+        match (self.icm_minibatches, self.minibatch_by) {
+            (0, MinibatchBy::Transitions) => self.minibatches,
+            (k, _) => k,
         }
     }
 

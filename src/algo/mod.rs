@@ -15,4 +15,4 @@ pub mod returns;
 pub mod reward_norm;
 pub mod rewards;
 
-pub use config::{Algo, Curiosity, LearnerConfig, Preset};
+pub use config::{Algo, Curiosity, LearnerConfig, MinibatchBy, Preset};

@@ -10,7 +10,9 @@
 //!    from its rollout start state). For each minibatch: advantages standardised within it
 //!    (`norm_adv`), the clipped surrogate, the (optionally clipped) value loss, the entropy
 //!    bonus, and the curiosity losses on the same transitions; each module's gradient is
-//!    clipped to its global norm and each Adam takes a step.
+//!    clipped to its global norm and each Adam takes a step. With `minibatch_by = transitions`
+//!    (feed-forward policy) a minibatch is instead a set of single transitions drawn from the
+//!    whole rollout ([`transition_epoch`]), and the curiosity network trains as in step 3.
 //! 3. With `icm_minibatches` > 0 the curiosity network leaves step 2 and trains on its own: each
 //!    of its epochs in that many minibatches of whole env sequences, one Adam step each
 //!    ([`curiosity_passes`]), so that its optimiser steps do not fall as the batch grows.
@@ -22,6 +24,7 @@ use burn::tensor::{DType, Int, Tensor, TensorData};
 
 use crate::algo::a2c::{check_finite, env_chunk};
 use crate::algo::adam::Grads;
+use crate::algo::config::{LearnerConfig, MinibatchBy};
 use crate::algo::episodic::Episodic;
 use crate::algo::losses::{log_prob, ppo_sums, value_sum};
 use crate::algo::rewards::{
@@ -31,6 +34,8 @@ use crate::algo::rewards::{
 use crate::env::rng::{rng_key, rng_u32};
 use crate::error::Result;
 use crate::learner::{Learner, Rollout, UpdateStats};
+use crate::model::obs::{OBS_WORDS, unpack};
+use crate::model::policy::{PolicyOut, PolicyState};
 use crate::model::total_sum;
 
 /// The env indices of each minibatch of epoch `epoch` of update `update`: a permutation of
@@ -109,17 +114,26 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
     let idx_tensor = |v: &[usize]| env_index(v, &dev);
     let cur_epochs = cfg.curiosity_epochs();
     for epoch in 0..cfg.epochs {
-        let train_curiosity = epoch < cur_epochs && cfg.icm_minibatches == 0;
+        if cfg.minibatch_by == MinibatchBy::Transitions {
+            transition_epoch(
+                l,
+                r,
+                &pass,
+                epoch,
+                chunk * t_len,
+                lr,
+                &mut sums,
+                &mut norms_p,
+            );
+            continue;
+        }
+        let train_curiosity = epoch < cur_epochs && cfg.curiosity_minibatches() == 0;
         for mb in env_minibatches(l.seed, l.updates, epoch, n, cfg.minibatches) {
             let m = mb.len();
             let mb_envs = Envs::Index(idx_tensor(&mb));
             let mut adv = mb_envs.take(pass.targets.advantages.clone(), 1);
             if cfg.norm_adv {
-                let count = (t_len * m) as f32;
-                let mean = total_sum(adv.clone()).div_scalar(count);
-                let centred = adv - mean.reshape([1, 1]);
-                let var = total_sum(centred.clone().square()).div_scalar((count - 1.0).max(1.0));
-                adv = centred / var.sqrt().add_scalar(1e-8).reshape([1, 1]);
+                adv = standardise(adv, t_len * m);
             }
             let mask_mb = mb_envs.take(ep.in_episode.clone(), 1);
             let inv_count = total_sum(mask_mb).clamp_min(1.0).recip();
@@ -147,36 +161,18 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
                     cfg.encoder_chunk,
                 );
                 let flat = |x: Tensor<2>| x.reshape([rows]);
-                let ps = ppo_sums(
-                    pout.logits,
+                let pick = |x: &Tensor<2>| flat(sub(x));
+                let adv_rows = flat(sub_mb(&adv));
+                let (mut loss, mut row) = policy_loss(
+                    &cfg,
+                    &pass,
+                    pout,
                     actions.clone(),
-                    flat(sub(&pass.old_logp)),
-                    flat(sub_mb(&adv)),
-                    cfg.clip_coef,
+                    adv_rows,
+                    &pick,
+                    inv_rows,
                 );
-                let vclip =
-                    |old: &Tensor<2>| cfg.clip_vloss.then(|| (flat(sub(old)), cfg.clip_coef));
-                let mut value = value_sum(
-                    pout.value,
-                    flat(sub(&pass.targets.returns)),
-                    vclip(&pass.values),
-                );
-                if let (Some(vi), Some(ri), Some(old)) =
-                    (pout.value_int, &pass.targets.returns_int, &pass.values_int)
-                {
-                    value = value + value_sum(vi, flat(sub(ri)), vclip(old));
-                }
-                let mut loss = (ps.policy.clone() + value.clone().mul_scalar(cfg.value_coef)
-                    - ps.entropy.clone().mul_scalar(cfg.entropy_coef))
-                .mul_scalar(cfg.policy_weight * inv_rows);
                 let det = |x: Tensor<1>| x.detach().without_autodiff();
-                let mut row = vec![
-                    (col::POLICY, det(ps.policy)),
-                    (col::VALUE, det(value)),
-                    (col::ENTROPY, det(ps.entropy)),
-                    (col::APPROX_KL, det(ps.approx_kl)),
-                    (col::CLIPPED, det(ps.clipped)),
-                ];
                 if train_curiosity {
                     let net = CuriosityNet::of(l.models(), None);
                     let cur = curiosity(&net, &cfg, frames, mc, rows, actions, mask, l.num_actions);
@@ -210,7 +206,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         l.models(),
         Models(Some(_), _, _) | Models(_, Some(_), _) | Models(_, _, Some(_))
     );
-    if cfg.icm_minibatches > 0 && trained {
+    if cfg.curiosity_minibatches() > 0 && trained {
         curiosity_passes(l, r, &ep, chunk, lr, &mut sums, &mut norms_i);
     }
 
@@ -279,7 +275,123 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
     Ok(stats)
 }
 
-/// The curiosity network trained apart from the policy (`icm_minibatches` > 0): `curiosity_epochs`
+/// `x` less its mean, over its std (`count` entries; the unbiased estimate, as CleanRL's).
+fn standardise<const D: usize>(x: Tensor<D>, count: usize) -> Tensor<D> {
+    let count = count as f32;
+    let mean = total_sum(x.clone()).div_scalar(count);
+    let centred = x - mean.reshape([1; D]);
+    let var = total_sum(centred.clone().square()).div_scalar((count - 1.0).max(1.0));
+    centred / var.sqrt().add_scalar(1e-8).reshape([1; D])
+}
+
+/// The policy's loss on some rows of a minibatch, `1 / rows_in_minibatch` (`inv_rows`) times
+/// the sum of the clipped surrogate, `value_coef` × the value losses (both heads) and
+/// −`entropy_coef` × the entropy; and its statistics row. `pout` is the policy's output on
+/// those rows, `pick` takes their entries, in `pout`'s order, from a `[T, N]` tensor of the
+/// rollout pass, and `adv` holds their (standardised) advantages.
+fn policy_loss(
+    cfg: &LearnerConfig,
+    pass: &Pass,
+    pout: PolicyOut,
+    actions: Tensor<1, Int>,
+    adv: Tensor<1>,
+    pick: &dyn Fn(&Tensor<2>) -> Tensor<1>,
+    inv_rows: f32,
+) -> (Tensor<1>, Vec<(usize, Tensor<1>)>) {
+    let ps = ppo_sums(
+        pout.logits,
+        actions,
+        pick(&pass.old_logp),
+        adv,
+        cfg.clip_coef,
+    );
+    let vclip = |old: &Tensor<2>| cfg.clip_vloss.then(|| (pick(old), cfg.clip_coef));
+    let mut value = value_sum(pout.value, pick(&pass.targets.returns), vclip(&pass.values));
+    if let (Some(vi), Some(ri), Some(old)) =
+        (pout.value_int, &pass.targets.returns_int, &pass.values_int)
+    {
+        value = value + value_sum(vi, pick(ri), vclip(old));
+    }
+    let loss = (ps.policy.clone() + value.clone().mul_scalar(cfg.value_coef)
+        - ps.entropy.clone().mul_scalar(cfg.entropy_coef))
+    .mul_scalar(cfg.policy_weight * inv_rows);
+    let det = |x: Tensor<1>| x.detach().without_autodiff();
+    let row = vec![
+        (col::POLICY, det(ps.policy)),
+        (col::VALUE, det(value)),
+        (col::ENTROPY, det(ps.entropy)),
+        (col::APPROX_KL, det(ps.approx_kl)),
+        (col::CLIPPED, det(ps.clipped)),
+    ];
+    (loss, row)
+}
+
+/// One epoch of a feed-forward policy over minibatches of single transitions
+/// (`minibatch_by = transitions`): a permutation of the rollout's `T · N` transitions cut into
+/// `minibatches` parts, each gathered from the flattened rollout `rows_per_pass` rows at a time
+/// (gradients summed over the passes), one Adam step of the policy each. The curiosity network
+/// sits these out ([`curiosity_passes`] trains it).
+#[allow(clippy::too_many_arguments)]
+fn transition_epoch(
+    l: &mut Learner,
+    r: &Rollout,
+    pass: &Pass,
+    epoch: usize,
+    rows_per_pass: usize,
+    lr: f64,
+    sums: &mut Sums,
+    norms: &mut Vec<Tensor<1>>,
+) {
+    let cfg = l.cfg.clone();
+    let dev = l.device.clone();
+    let [t_len, n] = r.actions.dims();
+    let total = t_len * n;
+    // Row `t · N + e` of each: step `t` of env `e`.
+    let obs = r
+        .obs
+        .clone()
+        .narrow(0, 0, t_len)
+        .reshape([total, OBS_WORDS]);
+    let actions = r.actions.clone().reshape([total]);
+    let flat = |x: &Tensor<2>| x.clone().reshape([total]);
+    let advantages = flat(&pass.targets.advantages);
+    for mb in env_minibatches(l.seed, l.updates, epoch, total, cfg.minibatches) {
+        let b = mb.len();
+        let idx = env_index(&mb, &dev);
+        let mut adv = advantages.clone().select(0, idx.clone());
+        if cfg.norm_adv {
+            adv = standardise(adv, b);
+        }
+        let inv_rows = 1.0 / b as f32;
+        let mut g_policy = Grads::default();
+        for c0 in (0..b).step_by(rows_per_pass.max(1)) {
+            let bc = rows_per_pass.max(1).min(b - c0);
+            let rows = idx.clone().narrow(0, c0, bc);
+            let frames = unpack(obs.clone().select(0, rows.clone()).without_autodiff());
+            let (pout, _) = l.policy.sequence(
+                frames,
+                PolicyState { lstm: None },
+                Tensor::zeros([1, bc], &dev),
+                cfg.encoder_chunk,
+            );
+            let pick = |x: &Tensor<2>| flat(x).select(0, rows.clone());
+            let acts = actions.clone().select(0, rows.clone());
+            let adv_rows = adv.clone().narrow(0, c0, bc);
+            let (loss, mut row) = policy_loss(&cfg, pass, pout, acts, adv_rows, &pick, inv_rows);
+            let loss = loss.mul_scalar(cfg.loss_scale);
+            row.push((col::TOTAL, loss.clone().detach().without_autodiff()));
+            sums.push(row);
+            l.collect_grads(&loss.backward(), &mut g_policy, &mut Grads::default());
+        }
+        if let Some(norm) = g_policy.clip_global_norm(cfg.grad_clip) {
+            norms.push(norm);
+        }
+        l.adam_step(&g_policy, &Grads::default(), lr);
+    }
+}
+
+/// The curiosity network trained apart from the policy (`icm_minibatches` > 0, or transition
+/// minibatches): `curiosity_epochs`
 /// passes over the rollout, each in `icm_minibatches` minibatches of whole env sequences (every
 /// transition once per pass), one Adam step of the curiosity network per minibatch. The PPO
 /// minibatches then leave it out, so its optimiser steps per rollout no longer shrink as the
@@ -300,7 +412,7 @@ fn curiosity_passes(
     for pass in 0..cfg.curiosity_epochs() {
         // Draws of their own: the key's epoch counts on from the policy's epochs.
         let draw = cfg.epochs + pass;
-        for mb in env_minibatches(l.seed, l.updates, draw, n, cfg.icm_minibatches) {
+        for mb in env_minibatches(l.seed, l.updates, draw, n, cfg.curiosity_minibatches()) {
             let m = mb.len();
             let mask_mb = Envs::Index(idx_tensor(&mb)).take(ep.in_episode.clone(), 1);
             let inv_count = total_sum(mask_mb).clamp_min(1.0).recip();

@@ -1,14 +1,14 @@
 //! PPO and the shared reward pass on burn's Flex backend: the clipped losses against hand-derived
-//! numbers, minibatches that use every transition once per epoch (LSTM sequences included), the
-//! intrinsic-reward normaliser against a direct computation and across a checkpoint, and
-//! learning a contextual bandit.
+//! numbers, minibatches that use every transition once per epoch (LSTM sequences and single
+//! transitions included), the intrinsic-reward normaliser against a direct computation and
+//! across a checkpoint, and learning a contextual bandit.
 
 use burn::tensor::{DType, Int, Tensor, TensorData};
 use gpucur::algo::losses::{ppo_sums, value_sum};
 use gpucur::algo::ppo::env_minibatches;
 use gpucur::algo::reward_norm::RewardNorm;
 use gpucur::algo::rewards::{ValueTarget, col, targets};
-use gpucur::algo::{Algo, Curiosity, LearnerConfig};
+use gpucur::algo::{Algo, Curiosity, LearnerConfig, MinibatchBy};
 use gpucur::learner::Learner;
 use gpucur::model::policy::PolicyKind;
 
@@ -121,8 +121,15 @@ fn minibatches_hold_every_env_once_per_epoch() {
 #[test]
 fn ppo_minibatches_replay_every_transition_once_per_epoch() {
     let dev = flex();
-    for policy in [PolicyKind::Lstm, PolicyKind::Ff] {
+    for (policy, by) in [
+        (PolicyKind::Lstm, MinibatchBy::Envs),
+        (PolicyKind::Ff, MinibatchBy::Envs),
+        // Three minibatches of ten transitions, each gathered in two passes of five rows; the
+        // ICM trains apart, on three minibatches of env sequences.
+        (PolicyKind::Ff, MinibatchBy::Transitions),
+    ] {
         let mut cfg = ppo_cfg(Curiosity::Icm, policy);
+        cfg.minibatch_by = by;
         cfg.lr = 1e-30;
         cfg.eta = 0.0; // the ICM trains, but its rewards stay out of the returns below
         cfg.epochs = 2;
@@ -521,20 +528,36 @@ fn every_curiosity_kind_trains_with_ppo_and_bad_settings_are_refused() {
     assert!(err.contains("norm_adv applies to ppo only"), "{err}");
     let mut cfg = ppo_cfg(Curiosity::None, PolicyKind::Ff);
     cfg.epochs = 0;
-    let err = Learner::new(cfg, 4, dev, 1).err().unwrap().to_string();
+    let err = Learner::new(cfg, 4, dev.clone(), 1)
+        .err()
+        .unwrap()
+        .to_string();
     assert!(err.contains("epochs must be at least 1"), "{err}");
+    // Transition minibatches break the LSTM's sequences.
+    let mut cfg = ppo_cfg(Curiosity::None, PolicyKind::Lstm);
+    cfg.minibatch_by = MinibatchBy::Transitions;
+    let err = Learner::new(cfg, 4, dev, 1).err().unwrap().to_string();
+    assert!(
+        err.contains("--minibatch-by transitions needs --policy ff"),
+        "{err}"
+    );
 }
 
 #[test]
 fn ppo_learns_a_contextual_bandit() {
-    for policy in [PolicyKind::Ff, PolicyKind::Lstm] {
+    for (policy, by) in [
+        (PolicyKind::Ff, MinibatchBy::Envs),
+        (PolicyKind::Lstm, MinibatchBy::Envs),
+        (PolicyKind::Ff, MinibatchBy::Transitions),
+    ] {
         let mut cfg = ppo_cfg(Curiosity::None, policy);
         cfg.lr = 1e-3;
+        cfg.minibatch_by = by;
         let (first, last) = bandit_hit_rates(cfg, 40, 10);
-        eprintln!("ppo {policy:?}: rewarded action taken {first:.3} → {last:.3}");
+        eprintln!("ppo {policy:?} by {by}: rewarded action taken {first:.3} → {last:.3}");
         assert!(
             last > 0.6 && last > first + 0.25,
-            "ppo {policy:?}: the rewarded action's share went {first:.3} → {last:.3}"
+            "ppo {policy:?} by {by}: the rewarded action's share went {first:.3} → {last:.3}"
         );
     }
 }
