@@ -346,12 +346,10 @@ fn transition_epoch(
     let dev = l.device.clone();
     let [t_len, n] = r.actions.dims();
     let total = t_len * n;
-    // Row `t · N + e` of each: step `t` of env `e`.
-    let obs = r
-        .obs
-        .clone()
-        .narrow(0, 0, t_len)
-        .reshape([total, OBS_WORDS]);
+    // Row `t · N + e` of each: step `t` of env `e`. The observations keep their row `T` (never
+    // drawn): a reshape of the whole tensor is a view, where one of a narrowed part made every
+    // `select` below copy all of it (a fifth of the update's time in a profile).
+    let obs = r.obs.clone().reshape([(t_len + 1) * n, OBS_WORDS]);
     let actions = r.actions.clone().reshape([total]);
     let flat = |x: &Tensor<2>| x.clone().reshape([total]);
     let advantages = flat(&pass.targets.advantages);
