@@ -254,7 +254,8 @@ pub struct LearnerArgs {
     /// PPO: passes over each rollout [4].
     #[arg(long)]
     pub epochs: Option<usize>,
-    /// PPO: minibatches per epoch, each a set of whole env sequences (at most --envs) [4].
+    /// PPO: minibatches per epoch, each a set of whole env sequences or of single transitions
+    /// (--minibatch-by), at most --envs [4].
     #[arg(long)]
     pub minibatches: Option<usize>,
     /// PPO: what a minibatch holds: envs (whole env sequences) or transitions (single steps

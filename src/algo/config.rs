@@ -571,6 +571,12 @@ impl LearnerConfig {
                 },
                 self.algo
             ));
+        } else if self.minibatch_by == MinibatchBy::Transitions {
+            return bad(format!(
+                "--minibatch-by transitions applies to ppo only (algo is {}): A2C takes one \
+                 step over the whole rollout",
+                self.algo
+            ));
         }
         if self.episodic != crate::algo::episodic::Episodic::Off {
             if self.algo != Algo::Ppo || !matches!(self.curiosity, Curiosity::Icm | Curiosity::Rnd)

@@ -389,9 +389,9 @@ fn transition_epoch(
 }
 
 /// The curiosity network trained apart from the policy (`icm_minibatches` > 0, or transition
-/// minibatches): `curiosity_epochs`
-/// passes over the rollout, each in `icm_minibatches` minibatches of whole env sequences (every
-/// transition once per pass), one Adam step of the curiosity network per minibatch. The PPO
+/// minibatches): `curiosity_epochs` passes over the rollout, each in `curiosity_minibatches`
+/// minibatches of whole env sequences (every transition once per pass), one Adam step of the
+/// curiosity network per minibatch. The PPO
 /// minibatches then leave it out, so its optimiser steps per rollout no longer shrink as the
 /// batch grows (the reference A3C's ICM takes one step per 20 transitions).
 fn curiosity_passes(

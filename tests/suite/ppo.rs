@@ -541,6 +541,10 @@ fn every_curiosity_kind_trains_with_ppo_and_bad_settings_are_refused() {
         err.contains("--minibatch-by transitions needs --policy ff"),
         "{err}"
     );
+    let mut cfg = small_cfg(Curiosity::None, PolicyKind::Ff);
+    cfg.minibatch_by = MinibatchBy::Transitions;
+    let err = Learner::new(cfg, 4, flex(), 1).err().unwrap().to_string();
+    assert!(err.contains("transitions applies to ppo only"), "{err}");
 }
 
 #[test]
