@@ -12,7 +12,7 @@
 //!    bonus, and the curiosity losses on the same transitions; each module's gradient is
 //!    clipped to its global norm and each Adam takes a step. With `minibatch_by = transitions`
 //!    (feed-forward policy) a minibatch is instead a set of single transitions drawn from the
-//!    whole rollout ([`transition_epoch`]), and the curiosity network trains as in step 3.
+//!    whole rollout (`transition_epoch`), and the curiosity network trains as in step 3.
 //! 3. With `icm_minibatches` > 0 the curiosity network leaves step 2 and trains on its own: each
 //!    of its epochs in that many minibatches of whole env sequences, one Adam step each
 //!    ([`curiosity_passes`]), so that its optimiser steps do not fall as the batch grows.
@@ -40,7 +40,8 @@ use crate::model::total_sum;
 
 /// The env indices of each minibatch of epoch `epoch` of update `update`: a permutation of
 /// `0 .. n` drawn from `seed` (the learner's), cut into `m` runs whose sizes differ by at most
-/// one. Every env (so every transition of its sequence) is in exactly one minibatch.
+/// one. Every env (so every transition of its sequence) is in exactly one minibatch. With
+/// `n = T · N` it draws transition minibatches the same way (`transition_epoch`).
 pub fn env_minibatches(
     seed: u64,
     update: u64,
@@ -362,8 +363,9 @@ fn transition_epoch(
         }
         let inv_rows = 1.0 / b as f32;
         let mut g_policy = Grads::default();
-        for c0 in (0..b).step_by(rows_per_pass.max(1)) {
-            let bc = rows_per_pass.max(1).min(b - c0);
+        let step = rows_per_pass.max(1);
+        for c0 in (0..b).step_by(step) {
+            let bc = step.min(b - c0);
             let rows = idx.clone().narrow(0, c0, bc);
             let frames = unpack(obs.clone().select(0, rows.clone()).without_autodiff());
             let (pout, _) = l.policy.sequence(
