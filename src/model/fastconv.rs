@@ -143,7 +143,21 @@ pub(super) fn im2col(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut [f32]
         unsafe { im2col_avx512(x, g, b0, nb, cols) };
         return;
     }
+    // With AVX2 a 16-channel kernel row (192 bytes) is six register moves; the baseline build
+    // (SSE2) called `memcpy` for it, a fifth of the time im2col took on an AVX2-only host.
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2; the asserts above bound every index `im2col_body` uses.
+        unsafe { im2col_avx2(x, g, b0, nb, cols) };
+        return;
+    }
     // SAFETY: as above.
+    unsafe { im2col_any(x, g, b0, nb, cols) };
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn im2col_avx2(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut [f32]) {
     unsafe { im2col_any(x, g, b0, nb, cols) };
 }
 
@@ -527,7 +541,7 @@ unsafe fn bias_elu_avx512(y: &mut [f32], bias: &[f32]) {
 }
 
 /// `dz = dy · ELU'(z)`, with `ELU'(z) = 1` where `y > 0`, else `y + 1` (= `exp(z)`); and
-/// `db += Σ_rows dz` over rows of `db.len()` values. AVX-512 where the CPU has it (the generic
+/// `db += Σ_rows dz` over rows of `db.len()` values. AVX-512 or AVX2 where the CPU has it (the generic
 /// build targets SSE2).
 pub(super) fn elu_grad_and_bias(y: &[f32], dy: &[f32], dz: &mut [f32], db: Option<&mut [f32]>) {
     #[cfg(target_arch = "x86_64")]
@@ -536,6 +550,18 @@ pub(super) fn elu_grad_and_bias(y: &[f32], dy: &[f32], dz: &mut [f32], db: Optio
         unsafe { elu_grad_and_bias_avx512(y, dy, dz, db) };
         return;
     }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports the features the function is compiled for.
+        unsafe { elu_grad_and_bias_avx2(y, dy, dz, db) };
+        return;
+    }
+    elu_grad_and_bias_body(y, dy, dz, db);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn elu_grad_and_bias_avx2(y: &[f32], dy: &[f32], dz: &mut [f32], db: Option<&mut [f32]>) {
     elu_grad_and_bias_body(y, dy, dz, db);
 }
 

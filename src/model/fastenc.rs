@@ -220,17 +220,19 @@ fn backward(
                 for l in (0..4).rev() {
                     let g = &ly.g[l];
                     let rows = nb * g.pix();
-                    let mut dz = vec![0.0f32; rows * g.cout];
                     let mut db = vec![0.0f32; if want_w { g.cout } else { 0 }];
                     let y = images(&ys[l], ly.out_img(l), b0, nb);
-                    elu_grad_and_bias(y, &d, &mut dz, want_w.then_some(&mut db[..]));
                     let input = if l == 0 {
                         images(x, ly.in_img(0), b0, nb)
                     } else {
                         images(&ys[l - 1], ly.out_img(l - 1), b0, nb)
                     };
                     let k = g.k();
-                    with_scratch(rows * k, 0, |cols, _| {
+                    // `dz` lives in scratch: `elu_grad_and_bias` writes all of it, so zeroing a
+                    // new vector per layer and chunk was wasted.
+                    with_scratch(rows * k, rows * g.cout, |cols, dz| {
+                        let dz = &mut *dz;
+                        elu_grad_and_bias(y, &d, dz, want_w.then_some(&mut db[..]));
                         if want_w {
                             im2col(input, g, 0, nb, cols);
                             let mut dw = vec![0.0f32; k * g.cout];
