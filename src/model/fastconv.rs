@@ -144,7 +144,8 @@ pub(super) fn im2col(x: &[f32], g: &Geom, b0: usize, nb: usize, cols: &mut [f32]
         return;
     }
     // With AVX2 a 16-channel kernel row (192 bytes) is six register moves; the baseline build
-    // (SSE2) called `memcpy` for it, a fifth of the time im2col took on an AVX2-only host.
+    // (SSE2) called `memcpy` for it (on a Zen 2 host `memmove` was 6.4% of a dense update's
+    // profile beside im2col's own 11.9%).
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2; the asserts above bound every index `im2col_body` uses.
@@ -541,8 +542,8 @@ unsafe fn bias_elu_avx512(y: &mut [f32], bias: &[f32]) {
 }
 
 /// `dz = dy · ELU'(z)`, with `ELU'(z) = 1` where `y > 0`, else `y + 1` (= `exp(z)`); and
-/// `db += Σ_rows dz` over rows of `db.len()` values. AVX-512 or AVX2 where the CPU has it (the generic
-/// build targets SSE2).
+/// `db += Σ_rows dz` over rows of `db.len()` values. AVX-512 or AVX2 where the CPU has it (the
+/// generic build targets SSE2).
 pub(super) fn elu_grad_and_bias(y: &[f32], dy: &[f32], dz: &mut [f32], db: Option<&mut [f32]>) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {

@@ -231,7 +231,6 @@ fn backward(
                     // `dz` lives in scratch: `elu_grad_and_bias` writes all of it, so zeroing a
                     // new vector per layer and chunk was wasted.
                     with_scratch(rows * k, rows * g.cout, |cols, dz| {
-                        let dz = &mut *dz;
                         elu_grad_and_bias(y, &d, dz, want_w.then_some(&mut db[..]));
                         if want_w {
                             im2col(input, g, 0, nb, cols);
