@@ -236,12 +236,12 @@ fn backward(
                             im2col(input, g, 0, nb, cols);
                             let mut dw = vec![0.0f32; k * g.cout];
                             // colsᵀ [k × rows]: element (i, r) is cols[r * k + i].
-                            matmul(k, g.cout, rows, &mut dw, cols, 1, k, &dz, g.cout, 1);
+                            matmul(k, g.cout, rows, &mut dw, cols, 1, k, dz, g.cout, 1);
                             add_into(&mut acc[l].0, &dw);
                             add_into(&mut acc[l].1, &db);
                         }
                         if l > 0 || want_x {
-                            matmul(rows, k, g.cout, cols, &dz, g.cout, 1, &wt[l], k, 1);
+                            matmul(rows, k, g.cout, cols, dz, g.cout, 1, &wt[l], k, 1);
                             let mut dxc = vec![0.0f32; nb * ly.in_img(l)];
                             col2im(cols, g, nb, &mut dxc);
                             if l > 0 {
