@@ -321,6 +321,22 @@ pub struct LearnerArgs {
     /// action, so that no action pays more than another on average (true / false) [false].
     #[arg(long)]
     pub int_action_baseline: Option<bool>,
+    /// Weight of self-imitation: episodes that reached an extrinsic reward are replayed after
+    /// each update with −log π(a|s)·(R − V)₊; 0 is off (feed-forward policy only) [0].
+    #[arg(long, allow_negative_numbers = true)]
+    pub sil_coef: Option<f32>,
+    /// Weight of self-imitation's value term ½(R − V)₊² [0.01].
+    #[arg(long, allow_negative_numbers = true)]
+    pub sil_value_coef: Option<f32>,
+    /// Self-imitation Adam steps after each update [4].
+    #[arg(long)]
+    pub sil_batches: Option<usize>,
+    /// Transitions per self-imitation step [512].
+    #[arg(long)]
+    pub sil_batch: Option<usize>,
+    /// Transitions the self-imitation buffer holds (7 KB each) [25000].
+    #[arg(long)]
+    pub sil_capacity: Option<usize>,
     /// Adam learning rate [preset: 1e-4 reference, 1e-3 paper].
     #[arg(long, allow_negative_numbers = true)]
     pub lr: Option<f64>,

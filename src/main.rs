@@ -146,7 +146,12 @@ fn learner_config(
         episodic_k,
         episodic_recent,
         episodic_eps,
-        int_action_baseline
+        int_action_baseline,
+        sil_coef,
+        sil_value_coef,
+        sil_batches,
+        sil_batch,
+        sil_capacity
     );
     macro_rules! set_model {
         ($($f:ident),*) => { $( if let Some(v) = a.$f { c.model.$f = v; } )* };

@@ -179,6 +179,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         optimizer_steps: 1,
         adv_ext_std,
         adv_int_std,
+        ..Default::default()
     };
     check_finite(&stats, l.updates)?;
     let lr = l.current_lr();

@@ -310,6 +310,19 @@ pub struct LearnerConfig {
     /// normaliser), so that no action pays more than another on average and only the states it
     /// leads to count ([`crate::algo::rewards::action_centred`]) [false].
     pub int_action_baseline: bool,
+    /// Weight of the self-imitation loss ([`crate::algo::sil`]): the transitions of episodes
+    /// that reached an extrinsic reward, replayed after each update with
+    /// `−log π(a|s) · (R − V)₊`; 0 turns it off (feed-forward policy only) [0].
+    pub sil_coef: f32,
+    /// Weight of self-imitation's value term `½ (R − V)₊²` within it [0.01, the paper's].
+    pub sil_value_coef: f32,
+    /// Self-imitation Adam steps after each update [4, the paper's].
+    pub sil_batches: usize,
+    /// Transitions per self-imitation step, drawn uniformly from the buffer [512, the paper's].
+    pub sil_batch: usize,
+    /// Transitions the self-imitation buffer holds, oldest dropped first (7 KB each in host
+    /// memory and in checkpoints) [25000].
+    pub sil_capacity: usize,
     /// Frames per convolution call in the encoders; 0: all at once [0].
     pub encoder_chunk: usize,
     /// Envs per forward/backward pass of an update (gradients are accumulated, the result is
@@ -386,6 +399,11 @@ impl LearnerConfig {
             episodic_recent: 0,
             episodic_eps: crate::algo::episodic::KERNEL_EPS,
             int_action_baseline: false,
+            sil_coef: 0.0,
+            sil_value_coef: 0.01,
+            sil_batches: 4,
+            sil_batch: 512,
+            sil_capacity: 25_000,
         };
         let fast = LearnerConfig {
             policy: PolicyKind::Ff,
@@ -476,6 +494,8 @@ impl LearnerConfig {
             ("ext_coef", self.ext_coef as f64),
             ("int_coef", self.int_coef as f64),
             ("gamma_int", self.gamma_int as f64),
+            ("sil_coef", self.sil_coef as f64),
+            ("sil_value_coef", self.sil_value_coef as f64),
         ];
         for (name, v) in f {
             finite(name, v)?;
@@ -513,6 +533,8 @@ impl LearnerConfig {
             ("grad_clip", self.grad_clip),
             ("ext_coef", self.ext_coef),
             ("int_coef", self.int_coef),
+            ("sil_coef", self.sil_coef),
+            ("sil_value_coef", self.sil_value_coef),
         ] {
             if v < 0.0 {
                 return bad(format!("{name} must be >= 0, got {v}"));
@@ -605,6 +627,27 @@ impl LearnerConfig {
                 return bad(format!(
                     "episodic_k must be in 1..=1024, got {}",
                     self.episodic_k
+                ));
+            }
+        }
+        if self.sil_coef > 0.0 {
+            if self.policy != PolicyKind::Ff {
+                return bad(format!(
+                    "sil_coef {} needs policy ff (self-imitation replays single transitions, \
+                     without the LSTM state they were taken in), got policy {}",
+                    self.sil_coef, self.policy
+                ));
+            }
+            if self.sil_batch == 0 || self.sil_batch > 65_536 {
+                return bad(format!(
+                    "sil_batch must be in 1..=65536, got {}",
+                    self.sil_batch
+                ));
+            }
+            if self.sil_capacity == 0 || self.sil_capacity > 1_000_000 {
+                return bad(format!(
+                    "sil_capacity must be in 1..=1000000 transitions (7 KB each), got {}",
+                    self.sil_capacity
                 ));
             }
         }

@@ -146,3 +146,34 @@ pub fn log_prob(logits: Tensor<2>, actions: Tensor<1, Int>) -> Tensor<1> {
         .gather(1, actions.reshape([b, 1]))
         .reshape([b])
 }
+
+/// Sums over a batch of self-imitation rows ([`crate::algo::sil`]).
+#[derive(Debug, Clone)]
+pub struct SilSums {
+    /// `Σ −log π(a) · (R − V)₊`, the second factor held fixed.
+    pub policy: Tensor<1>,
+    /// `Σ ½ (R − V)₊²`.
+    pub value: Tensor<1>,
+    /// Rows with `R > V` (detached).
+    pub positive: Tensor<1>,
+}
+
+/// Self-imitation sums for logits `[B, A]`, values `[B]`, actions `[B]` and the returns the
+/// rows led to `[B]` (no gradient): only rows whose return beats their value count.
+pub fn sil_sums(
+    logits: Tensor<2>,
+    values: Tensor<1>,
+    actions: Tensor<1, Int>,
+    returns: Tensor<1>,
+) -> SilSums {
+    let gap = (returns - values).clamp_min(0.0);
+    let weight = gap.clone().detach();
+    let policy = total_sum(log_prob(logits, actions) * weight.clone()).neg();
+    let value = total_sum(gap.square()).mul_scalar(0.5);
+    let positive = total_sum(weight.greater_elem(0.0).float());
+    SilSums {
+        policy,
+        value,
+        positive,
+    }
+}

@@ -263,6 +263,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<UpdateStats> {
         optimizer_steps: steps,
         adv_ext_std,
         adv_int_std,
+        ..Default::default()
     };
     if let Err(e) = check_finite(&stats, l.updates) {
         let models;

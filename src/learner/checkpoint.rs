@@ -3,7 +3,8 @@
 //! (`policy/…`, `icm/…`), Adam's moments (`adam/policy/{m,v}/…`, `adam/icm/{m,v}/…`) and the
 //! intrinsic-reward normaliser (`norm/ret`, `norm/mean`, `norm/var`; its count is in the
 //! header) and, with the episodic bonus, its memories (`episodic/len`, `episodic/mem`,
-//! `episodic/head`).
+//! `episodic/head`), and with self-imitation its buffer and episodes in progress (`sil/head`,
+//! `sil/ring`, `sil/open`; observation words as their bit patterns).
 
 use std::io::{Read, Write};
 use std::path::Path;
@@ -237,6 +238,36 @@ fn restore_adam(adam: &mut Adam, tensors: &[NamedParam], prefix: &str, step: u64
     }
 }
 
+fn sil_params(l: &Learner) -> Vec<NamedParam> {
+    if l.cfg.sil_coef <= 0.0 {
+        return Vec::new();
+    }
+    let (head, ring, open) = l.sil.to_flat();
+    [("sil/head", head), ("sil/ring", ring), ("sil/open", open)]
+        .into_iter()
+        .map(|(p, values)| NamedParam {
+            path: p.into(),
+            shape: vec![values.len()],
+            values,
+        })
+        .collect()
+}
+
+fn restore_sil(l: &mut Learner, tensors: &[NamedParam], what: &str) -> Result<()> {
+    let get = |name: &str| {
+        tensors
+            .iter()
+            .find(|t| t.path == name)
+            .map(|t| &t.values[..])
+    };
+    if let (Some(head), Some(ring), Some(open)) =
+        (get("sil/head"), get("sil/ring"), get("sil/open"))
+    {
+        l.sil = crate::algo::sil::SilBuffer::from_flat(head, ring, open, what)?;
+    }
+    Ok(())
+}
+
 impl Learner {
     /// The complete learner (config, weights, optimiser state, counters) as the bytes of a
     /// learner checkpoint (what [`Learner::save`] writes and [`Learner::from_bytes`] reads).
@@ -262,6 +293,7 @@ impl Learner {
         tensors.extend(adam_params(&self.adam_icm, "adam/icm")?);
         tensors.extend(norm_params(self)?);
         tensors.extend(episodic_params(self));
+        tensors.extend(sil_params(self));
         let header = Header {
             format: FORMAT,
             crate_version: crate::VERSION.to_string(),
@@ -360,6 +392,7 @@ impl Learner {
         );
         restore_norm(&mut l, &tensors, header.norm_count);
         restore_episodic(&mut l, &tensors, &path.display().to_string())?;
+        restore_sil(&mut l, &tensors, &path.display().to_string())?;
         l.updates = header.updates;
         l.transitions = header.transitions;
         l.policy_infer = l.policy.valid();

@@ -106,6 +106,19 @@ pub struct UpdateStats {
     /// The same for the intrinsic term `int_coef · A_i`.
     #[serde(default)]
     pub adv_int_std: f32,
+    /// Self-imitation ([`crate::algo::sil`]): `mean −log π(a) · (R − V)₊` over its batches (0
+    /// when off or while its buffer is empty).
+    #[serde(default)]
+    pub sil_policy: f32,
+    /// Self-imitation: `mean ½ (R − V)₊²`.
+    #[serde(default)]
+    pub sil_value: f32,
+    /// Self-imitation: share of its drawn transitions with `R > V`.
+    #[serde(default)]
+    pub sil_positive: f32,
+    /// Self-imitation: transitions in its buffer after this update.
+    #[serde(default)]
+    pub sil_buffer: u64,
 }
 
 /// Which parts of a checkpoint to load for fine-tuning.
@@ -138,6 +151,8 @@ pub struct Learner {
     pub(crate) norm: RewardNorm,
     /// The episodic memories (used with `episodic`; saved in checkpoints).
     pub(crate) episodic: EpisodicMemory,
+    /// The self-imitation buffer (used with `sil_coef > 0`; saved in checkpoints).
+    pub(crate) sil: crate::algo::sil::SilBuffer,
     /// Learning-rate multiplier for the next update (1 unless annealed by the loop).
     pub(crate) lr_frac: f64,
 }
@@ -230,6 +245,7 @@ impl Learner {
             seed,
             norm: RewardNorm::new(&device),
             episodic: EpisodicMemory::default(),
+            sil: Default::default(),
             device,
             updates: 0,
             transitions: 0,
@@ -331,6 +347,11 @@ impl Learner {
         &self.norm
     }
 
+    /// The self-imitation buffer (empty unless `sil_coef > 0` and a success has been seen).
+    pub fn sil_buffer(&self) -> &crate::algo::sil::SilBuffer {
+        &self.sil
+    }
+
     /// The episodic memories (empty unless `episodic` is on and an update has run).
     pub fn episodic_memory(&self) -> &EpisodicMemory {
         &self.episodic
@@ -363,13 +384,20 @@ impl Learner {
             Algo::A2c => crate::algo::a2c::update(self, rollout),
             Algo::Ppo => crate::algo::ppo::update(self, rollout),
         };
-        let stats = match stats {
+        let mut stats = match stats {
             Ok(s) => s,
             Err(e) => {
                 self.rnd = rnd_before;
                 return Err(e);
             }
         };
+        if self.cfg.sil_coef > 0.0 {
+            let s = crate::algo::sil::update(self, rollout)?;
+            stats.sil_policy = s.policy;
+            stats.sil_value = s.value;
+            stats.sil_positive = s.positive;
+            stats.sil_buffer = s.buffered;
+        }
         self.policy_infer = self.policy.valid();
         self.updates += 1;
         self.transitions += stats.transitions;

@@ -52,6 +52,10 @@ pub const METRIC_NAMES: &[&str] = &[
     "charts/learning_rate",
     "charts/adv_ext_std",
     "charts/adv_int_std",
+    "losses/sil_policy",
+    "losses/sil_value",
+    "charts/sil_positive",
+    "charts/sil_buffer",
 ];
 
 fn mean(xs: impl Iterator<Item = f64>) -> Option<f64> {
@@ -113,6 +117,10 @@ pub fn metrics_row(r: &UpdateReport, time: f64, sps: f64, kind: EnvKind) -> serd
         "charts/learning_rate": r.learning_rate,
         "charts/adv_ext_std": s.adv_ext_std,
         "charts/adv_int_std": s.adv_int_std,
+        "losses/sil_policy": s.sil_policy,
+        "losses/sil_value": s.sil_value,
+        "charts/sil_positive": s.sil_positive,
+        "charts/sil_buffer": s.sil_buffer,
     })
 }
 

@@ -21,5 +21,6 @@ mod plot;
 mod ppo;
 mod reliability;
 mod rng;
+mod sil;
 mod train;
 mod viz;
