@@ -334,6 +334,9 @@ pub struct LearnerArgs {
     /// Transitions per self-imitation step [512].
     #[arg(long)]
     pub sil_batch: Option<usize>,
+    /// Discount of self-imitation's returns [the run's --gamma].
+    #[arg(long, allow_negative_numbers = true)]
+    pub sil_gamma: Option<f32>,
     /// Transitions the self-imitation buffer holds (7 KB each) [25000].
     #[arg(long)]
     pub sil_capacity: Option<usize>,

@@ -153,6 +153,9 @@ fn learner_config(
         sil_batch,
         sil_capacity
     );
+    if let Some(g) = a.sil_gamma {
+        c.sil_gamma = Some(g);
+    }
     macro_rules! set_model {
         ($($f:ident),*) => { $( if let Some(v) = a.$f { c.model.$f = v; } )* };
     }

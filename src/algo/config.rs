@@ -320,6 +320,10 @@ pub struct LearnerConfig {
     pub sil_batches: usize,
     /// Transitions per self-imitation step, drawn uniformly from the buffer [512, the paper's].
     pub sil_batch: usize,
+    /// Discount of self-imitation's returns; `null`: the run's `gamma`. Below `gamma` it
+    /// weighs the steps near a success more than the start of a long, wandering episode
+    /// [null; the paper's: 0.99].
+    pub sil_gamma: Option<f32>,
     /// Transitions the self-imitation buffer holds, oldest dropped first (7 KB each in host
     /// memory and in checkpoints) [25000].
     pub sil_capacity: usize,
@@ -403,6 +407,7 @@ impl LearnerConfig {
             sil_value_coef: 0.01,
             sil_batches: 4,
             sil_batch: 512,
+            sil_gamma: None,
             sil_capacity: 25_000,
         };
         let fast = LearnerConfig {
@@ -637,6 +642,11 @@ impl LearnerConfig {
                      without the LSTM state they were taken in), got policy {}",
                     self.sil_coef, self.policy
                 ));
+            }
+            if let Some(g) = self.sil_gamma
+                && !(0.0..=1.0).contains(&g)
+            {
+                return bad(format!("sil_gamma must be in [0, 1], got {g}"));
             }
             if self.sil_batch == 0 || self.sil_batch > 65_536 {
                 return bad(format!(

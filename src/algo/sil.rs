@@ -5,7 +5,7 @@
 //! 1. **The buffer** ([`SilBuffer::observe`]). Every rollout's transitions are appended, per
 //!    env, to that env's episode so far. When an episode ends, it joins the buffer if its
 //!    (clipped) extrinsic return is positive, each transition with its discounted extrinsic
-//!    return `R_t = Σ_k γ^k r_{t+k}` (`gamma`, cut at the episode's end). The buffer is a ring
+//!    return `R_t = Σ_k γ^k r_{t+k}` (`sil_gamma`, else `gamma`; cut at the episode's end). The buffer is a ring
 //!    of `sil_capacity` transitions; the oldest go first. Episodes with a return of 0 or less
 //!    are left out: their `(R − V)₊` below is 0 wherever the value is not negative.
 //! 2. **The update** ([`update`], after the rule's own update on the same rollout).
@@ -347,7 +347,7 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<SilStats> {
         &rewards,
         &ends,
         n,
-        cfg.gamma,
+        cfg.sil_gamma.unwrap_or(cfg.gamma),
         cfg.sil_capacity,
     );
     let mut stats = SilStats {

@@ -109,4 +109,11 @@ fn sil_needs_a_feed_forward_policy() {
     cfg.sil_capacity = 0;
     let err = cfg.validate().unwrap_err().to_string();
     assert!(err.contains("sil_capacity must be in 1..=1000000"), "{err}");
+    let mut cfg = sil_cfg();
+    cfg.sil_gamma = Some(1.5);
+    let err = cfg.validate().unwrap_err().to_string();
+    assert!(
+        err.contains("sil_gamma must be in [0, 1], got 1.5"),
+        "{err}"
+    );
 }
