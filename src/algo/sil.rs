@@ -69,8 +69,6 @@ pub struct SilStats {
     pub positive: f32,
     /// Transitions in the buffer after this rollout.
     pub buffered: u64,
-    /// Successful episodes taken in so far.
-    pub episodes: u64,
 }
 
 impl SilBuffer {
@@ -352,7 +350,6 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<SilStats> {
     );
     let mut stats = SilStats {
         buffered: l.sil.len() as u64,
-        episodes: l.sil.episodes(),
         ..Default::default()
     };
     if l.sil.is_empty() || cfg.sil_batches == 0 {

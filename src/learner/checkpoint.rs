@@ -93,37 +93,44 @@ fn restore_norm(l: &mut Learner, tensors: &[NamedParam], count: f64) {
     l.norm.count = count;
 }
 
+/// Flat host arrays as named checkpoint entries (the episodic memories, the self-imitation
+/// buffer).
+fn flat_entries<const K: usize>(entries: [(&str, Vec<f32>); K]) -> Vec<NamedParam> {
+    entries
+        .into_iter()
+        .map(|(p, values)| NamedParam {
+            path: p.into(),
+            shape: vec![values.len()],
+            values,
+        })
+        .collect()
+}
+
+/// The values of the entries `names`, if the checkpoint holds every one of them.
+fn find_entries<'a, const K: usize>(
+    tensors: &'a [NamedParam],
+    names: [&str; K],
+) -> Option<[&'a [f32]; K]> {
+    let mut out = [&[][..]; K];
+    for (slot, name) in out.iter_mut().zip(names) {
+        *slot = &tensors.iter().find(|t| t.path == name)?.values[..];
+    }
+    Some(out)
+}
+
+const EPISODIC: [&str; 3] = ["episodic/len", "episodic/mem", "episodic/head"];
+const SIL: [&str; 3] = ["sil/head", "sil/ring", "sil/open"];
+
 fn episodic_params(l: &Learner) -> Vec<NamedParam> {
     if l.episodic.mem.is_empty() {
         return Vec::new();
     }
     let (lens, all, head) = l.episodic.to_flat();
-    [
-        ("episodic/len", lens),
-        ("episodic/mem", all),
-        ("episodic/head", head),
-    ]
-    .into_iter()
-    .map(|(p, values)| NamedParam {
-        path: p.into(),
-        shape: vec![values.len()],
-        values,
-    })
-    .collect()
+    flat_entries([(EPISODIC[0], lens), (EPISODIC[1], all), (EPISODIC[2], head)])
 }
 
 fn restore_episodic(l: &mut Learner, tensors: &[NamedParam], what: &str) -> Result<()> {
-    let get = |name: &str| {
-        tensors
-            .iter()
-            .find(|t| t.path == name)
-            .map(|t| &t.values[..])
-    };
-    if let (Some(lens), Some(all), Some(head)) = (
-        get("episodic/len"),
-        get("episodic/mem"),
-        get("episodic/head"),
-    ) {
+    if let Some([lens, all, head]) = find_entries(tensors, EPISODIC) {
         l.episodic = crate::algo::episodic::EpisodicMemory::from_flat(lens, all, head, what)?;
     }
     Ok(())
@@ -243,26 +250,11 @@ fn sil_params(l: &Learner) -> Vec<NamedParam> {
         return Vec::new();
     }
     let (head, ring, open) = l.sil.to_flat();
-    [("sil/head", head), ("sil/ring", ring), ("sil/open", open)]
-        .into_iter()
-        .map(|(p, values)| NamedParam {
-            path: p.into(),
-            shape: vec![values.len()],
-            values,
-        })
-        .collect()
+    flat_entries([(SIL[0], head), (SIL[1], ring), (SIL[2], open)])
 }
 
 fn restore_sil(l: &mut Learner, tensors: &[NamedParam], what: &str) -> Result<()> {
-    let get = |name: &str| {
-        tensors
-            .iter()
-            .find(|t| t.path == name)
-            .map(|t| &t.values[..])
-    };
-    if let (Some(head), Some(ring), Some(open)) =
-        (get("sil/head"), get("sil/ring"), get("sil/open"))
-    {
+    if let Some([head, ring, open]) = find_entries(tensors, SIL) {
         l.sil = crate::algo::sil::SilBuffer::from_flat(head, ring, open, what)?;
     }
     Ok(())
