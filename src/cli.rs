@@ -334,6 +334,13 @@ pub struct LearnerArgs {
     /// Transitions per self-imitation step [512].
     #[arg(long)]
     pub sil_batch: Option<usize>,
+    /// Exponent α of prioritised self-imitation draws (∝ (R − V)₊^α; the paper's 0.6); 0 draws
+    /// uniformly [0].
+    #[arg(long, allow_negative_numbers = true)]
+    pub sil_alpha: Option<f32>,
+    /// Exponent β of prioritised draws' importance weights [0.1].
+    #[arg(long, allow_negative_numbers = true)]
+    pub sil_beta: Option<f32>,
     /// Discount of self-imitation's returns [the run's --gamma].
     #[arg(long, allow_negative_numbers = true)]
     pub sil_gamma: Option<f32>,

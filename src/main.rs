@@ -151,6 +151,8 @@ fn learner_config(
         sil_value_coef,
         sil_batches,
         sil_batch,
+        sil_alpha,
+        sil_beta,
         sil_capacity
     );
     if let Some(g) = a.sil_gamma {

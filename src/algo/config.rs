@@ -318,8 +318,15 @@ pub struct LearnerConfig {
     pub sil_value_coef: f32,
     /// Self-imitation Adam steps after each update [4, the paper's].
     pub sil_batches: usize,
-    /// Transitions per self-imitation step, drawn uniformly from the buffer [512, the paper's].
+    /// Transitions per self-imitation step [512, the paper's].
     pub sil_batch: usize,
+    /// Exponent α of self-imitation's prioritised draws: a buffered transition is drawn with
+    /// probability `∝ p^α`, `p` its `(R − V)₊` when last drawn (new ones: the largest so far);
+    /// 0 draws uniformly [0; the paper's: 0.6].
+    pub sil_alpha: f32,
+    /// Exponent β of the importance weights `(N · P(i))^−β` of prioritised draws (unused with
+    /// `sil_alpha` 0) [0.1, the paper's].
+    pub sil_beta: f32,
     /// Discount of self-imitation's returns; `null`: the run's `gamma`. Below `gamma` it
     /// weighs the steps near a success more than the start of a long, wandering episode
     /// [null; the paper's: 0.99].
@@ -407,6 +414,8 @@ impl LearnerConfig {
             sil_value_coef: 0.01,
             sil_batches: 4,
             sil_batch: 512,
+            sil_alpha: 0.0,
+            sil_beta: 0.1,
             sil_gamma: None,
             sil_capacity: 25_000,
         };
@@ -501,6 +510,8 @@ impl LearnerConfig {
             ("gamma_int", self.gamma_int as f64),
             ("sil_coef", self.sil_coef as f64),
             ("sil_value_coef", self.sil_value_coef as f64),
+            ("sil_alpha", self.sil_alpha as f64),
+            ("sil_beta", self.sil_beta as f64),
         ];
         for (name, v) in f {
             finite(name, v)?;
@@ -540,6 +551,8 @@ impl LearnerConfig {
             ("int_coef", self.int_coef),
             ("sil_coef", self.sil_coef),
             ("sil_value_coef", self.sil_value_coef),
+            ("sil_alpha", self.sil_alpha),
+            ("sil_beta", self.sil_beta),
         ] {
             if v < 0.0 {
                 return bad(format!("{name} must be >= 0, got {v}"));

@@ -150,30 +150,39 @@ pub fn log_prob(logits: Tensor<2>, actions: Tensor<1, Int>) -> Tensor<1> {
 /// Sums over a batch of self-imitation rows ([`crate::algo::sil`]).
 #[derive(Debug, Clone)]
 pub struct SilSums {
-    /// `Σ −log π(a) · (R − V)₊`, the second factor held fixed.
+    /// `Σ −log π(a) · w · (R − V)₊`, the last two factors held fixed.
     pub policy: Tensor<1>,
-    /// `Σ ½ (R − V)₊²`.
+    /// `Σ ½ w · (R − V)₊²`.
     pub value: Tensor<1>,
     /// Rows with `R > V` (detached).
     pub positive: Tensor<1>,
+    /// Each row's `(R − V)₊`, `[B]` (detached): the priorities of prioritised draws.
+    pub gap: Tensor<1>,
 }
 
-/// Self-imitation sums for logits `[B, A]`, values `[B]`, actions `[B]` and the returns the
-/// rows led to `[B]` (no gradient): only rows whose return beats their value count.
+/// Self-imitation sums for logits `[B, A]`, values `[B]`, actions `[B]`, the returns the
+/// rows led to `[B]` (no gradient) and optional importance weights `w` `[B]` (none: 1): only
+/// rows whose return beats their value count.
 pub fn sil_sums(
     logits: Tensor<2>,
     values: Tensor<1>,
     actions: Tensor<1, Int>,
     returns: Tensor<1>,
+    weights: Option<Tensor<1>>,
 ) -> SilSums {
     let gap = (returns - values).clamp_min(0.0);
-    let weight = gap.clone().detach();
-    let policy = total_sum(log_prob(logits, actions) * weight.clone()).neg();
-    let value = total_sum(gap.square()).mul_scalar(0.5);
-    let positive = total_sum(weight.greater_elem(0.0).float());
+    let detached = gap.clone().detach();
+    let (weight, square) = match weights {
+        Some(w) => (detached.clone() * w.clone(), gap.square() * w),
+        None => (detached.clone(), gap.square()),
+    };
+    let policy = total_sum(log_prob(logits, actions) * weight).neg();
+    let value = total_sum(square).mul_scalar(0.5);
+    let positive = total_sum(detached.clone().greater_elem(0.0).float());
     SilSums {
         policy,
         value,
         positive,
+        gap: detached,
     }
 }

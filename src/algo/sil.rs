@@ -18,8 +18,13 @@
 //!    and the first factor of the policy term held fixed. A transition the value already
 //!    expects pulls no more, so old successes stop counting once the policy repeats them.
 //!
-//! Differences from the paper: sampling is uniform, not prioritised by `(R − V)₊`; only
-//! successful episodes are kept. Feed-forward policies only (a transition is replayed without
+//!    With `sil_alpha > 0` the draws are prioritised as in the paper: slot `i` with
+//!    probability `∝ p_i^α`, `p_i` its `(R − V)₊` when last drawn (new slots: the largest so
+//!    far, at least 1), and each row's terms are weighted by `(len · P(i))^−β` over the
+//!    largest such weight (`sil_beta`).
+//!
+//! Differences from the paper: sampling is uniform unless `sil_alpha > 0`; only successful
+//! episodes are kept. Feed-forward policies only (a transition is replayed without
 //! the LSTM state it was taken in). Host memory: 7 KB per buffered transition, plus each env's
 //! episode so far. The buffer and the episodes in progress are saved in checkpoints, so
 //! `--resume` continues exactly.
@@ -33,6 +38,19 @@ use crate::error::{Error, Result};
 use crate::learner::{Learner, Rollout};
 use crate::model::obs::{OBS_WORDS, unpack};
 use crate::model::policy::PolicyState;
+
+/// Added to every priority that a draw sets, so that no slot's chance falls to 0.
+pub const PRIORITY_EPS: f32 = 1e-6;
+
+/// The key of batch `k`'s draws in update `update`.
+fn draw_key(seed: u64, update: u64, k: usize) -> u32 {
+    rng_key(
+        seed as u32 ^ 0x7369_6c21,
+        (seed >> 32) as u32,
+        update as u32,
+        (k as u32) ^ (((update >> 32) as u32) << 16),
+    )
+}
 
 /// One env's episode so far.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -51,6 +69,11 @@ pub struct SilBuffer {
     obs: Vec<i32>,
     actions: Vec<i32>,
     returns: Vec<f32>,
+    /// Each slot's sampling priority ([`SilBuffer::draw_prioritized`]): its `(R − V)₊` when last
+    /// drawn, plus [`PRIORITY_EPS`]; on arrival, the largest priority so far and at least 1.
+    priority: Vec<f32>,
+    /// The largest priority set so far (0 until the first is set).
+    max_priority: f32,
     /// The slot written next once the ring is full (the length until then).
     head: usize,
     open: Vec<OpenEpisode>,
@@ -146,18 +169,21 @@ impl SilBuffer {
             ret[t] = acc;
         }
         let skip = ret.len().saturating_sub(capacity);
+        let fresh = self.max_priority.max(1.0);
         for (t, &rt) in ret.iter().enumerate().skip(skip) {
             let row = &ep.obs[t * OBS_WORDS..(t + 1) * OBS_WORDS];
             if self.returns.len() < capacity {
                 self.obs.extend_from_slice(row);
                 self.actions.push(ep.actions[t]);
                 self.returns.push(rt);
+                self.priority.push(fresh);
                 self.head = self.returns.len() % capacity;
             } else {
                 let h = self.head;
                 self.obs[h * OBS_WORDS..(h + 1) * OBS_WORDS].copy_from_slice(row);
                 self.actions[h] = ep.actions[t];
                 self.returns[h] = rt;
+                self.priority[h] = fresh;
                 self.head = (h + 1) % capacity;
             }
         }
@@ -166,15 +192,79 @@ impl SilBuffer {
     /// `b` slots drawn uniformly with replacement for batch `k` of update `update`.
     pub fn draw(&self, seed: u64, update: u64, k: usize, b: usize) -> Vec<usize> {
         let len = self.len() as u64;
-        let key = rng_key(
-            seed as u32 ^ 0x7369_6c21,
-            (seed >> 32) as u32,
-            update as u32,
-            (k as u32) ^ (((update >> 32) as u32) << 16),
-        );
+        let key = draw_key(seed, update, k);
         (0..b as u32)
             .map(|i| ((rng_u32(key, i) as u64 * len) >> 32) as usize)
             .collect()
+    }
+
+    /// `b` slots drawn with replacement for batch `k` of update `update`, slot `i` with
+    /// probability `P(i) = p_i^α / Σ_j p_j^α` (`p` its priority), and each draw's
+    /// importance weight `(len · P(i))^−β / max_j (len · P(j))^−β` (at most 1).
+    pub fn draw_prioritized(
+        &self,
+        seed: u64,
+        update: u64,
+        k: usize,
+        b: usize,
+        alpha: f32,
+        beta: f32,
+    ) -> (Vec<usize>, Vec<f32>) {
+        let mut cum = Vec::with_capacity(self.len());
+        let (mut total, mut least) = (0.0f64, f64::INFINITY);
+        for &p in &self.priority {
+            let w = (p as f64).powf(alpha as f64);
+            total += w;
+            least = least.min(w);
+            cum.push(total);
+        }
+        let key = draw_key(seed, update, k);
+        let len = self.len() as f64;
+        let max_w = (len * least / total).powf(-(beta as f64));
+        (0..b as u32)
+            .map(|i| {
+                let u = (rng_u32(key, i) as f64 + 0.5) / 4_294_967_296.0 * total;
+                let slot = cum.partition_point(|&c| c <= u).min(self.len() - 1);
+                let p = (cum[slot] - if slot > 0 { cum[slot - 1] } else { 0.0 }) / total;
+                (slot, ((len * p).powf(-(beta as f64)) / max_w) as f32)
+            })
+            .unzip()
+    }
+
+    /// Set the drawn slots' priorities to their gaps `(R − V)₊` (plus [`PRIORITY_EPS`]); a slot
+    /// drawn twice keeps its last.
+    pub fn set_priorities(&mut self, slots: &[usize], gaps: &[f32]) {
+        for (&i, &g) in slots.iter().zip(gaps) {
+            let p = g.max(0.0) + PRIORITY_EPS;
+            self.priority[i] = p;
+            self.max_priority = self.max_priority.max(p);
+        }
+    }
+
+    /// The priorities, for a checkpoint: the largest so far, then one per slot.
+    pub fn priorities_flat(&self) -> Vec<f32> {
+        std::iter::once(self.max_priority)
+            .chain(self.priority.iter().copied())
+            .collect()
+    }
+
+    /// Restore what [`SilBuffer::priorities_flat`] gave; `what` names the source in errors.
+    pub fn restore_priorities(&mut self, flat: &[f32], what: &str) -> Result<()> {
+        let bad = |m: String| Error::Usage(format!("{what}: self-imitation priorities: {m}"));
+        if flat.len() != self.len() + 1 {
+            return Err(bad(format!(
+                "{} values for {} slots (expected {})",
+                flat.len(),
+                self.len(),
+                self.len() + 1
+            )));
+        }
+        if let Some(x) = flat.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
+            return Err(bad(format!("a priority of {x}")));
+        }
+        self.max_priority = flat[0];
+        self.priority = flat[1..].to_vec();
+        Ok(())
     }
 
     /// The slots `idx` as `[B, OBS_WORDS]` packed observations, `[B]` actions and `[B]`
@@ -271,6 +361,9 @@ impl SilBuffer {
             obs: words(o),
             actions: words(a),
             returns: r.to_vec(),
+            // A checkpoint from before prioritised draws: every slot as if new.
+            priority: vec![1.0; slots],
+            max_priority: 0.0,
             head: at,
             open: Vec::with_capacity(envs),
             episodes: *episodes as u64,
@@ -360,7 +453,14 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<SilStats> {
     let b = cfg.sil_batch;
     let mut rows = Vec::with_capacity(cfg.sil_batches);
     for k in 0..cfg.sil_batches {
-        let idx = l.sil.draw(l.seed, l.updates, k, b);
+        let (idx, weights) = if cfg.sil_alpha > 0.0 {
+            let (idx, w) =
+                l.sil
+                    .draw_prioritized(l.seed, l.updates, k, b, cfg.sil_alpha, cfg.sil_beta);
+            (idx, Some(Tensor::from_data(TensorData::new(w, [b]), &dev)))
+        } else {
+            (l.sil.draw(l.seed, l.updates, k, b), None)
+        };
         let (obs, acts, ret) = l.sil.gather(&idx, &dev);
         let (pout, _) = l.policy.sequence(
             unpack(obs),
@@ -368,12 +468,21 @@ pub fn update(l: &mut Learner, r: &Rollout) -> Result<SilStats> {
             Tensor::zeros([1, b], &dev),
             cfg.encoder_chunk,
         );
-        let s = sil_sums(pout.logits, pout.value, acts, ret);
+        let s = sil_sums(pout.logits, pout.value, acts, ret, weights);
         let loss = (s.policy.clone() + s.value.clone().mul_scalar(cfg.sil_value_coef))
             .mul_scalar(cfg.sil_coef / b as f32);
         let mut g = Grads::collect(&l.policy, &loss.backward());
         let norm = g.clip_global_norm(cfg.grad_clip);
         l.adam_step(&g, &Grads::default(), lr);
+        if cfg.sil_alpha > 0.0 {
+            let gaps = s
+                .gap
+                .into_data()
+                .convert::<f32>()
+                .try_into_vec()
+                .map_err(|e| Error::Usage(format!("self-imitation: reading its gaps: {e:?}")))?;
+            l.sil.set_priorities(&idx, &gaps);
+        }
         let det = |x: Tensor<1>| x.detach().without_autodiff();
         let mut row = vec![det(s.policy), det(s.value), det(s.positive)];
         row.push(norm.map_or_else(|| Tensor::zeros([1], &dev), det));
@@ -501,5 +610,73 @@ mod tests {
         }
         assert_eq!(d, b.draw(3, 7, 0, 300));
         assert_ne!(d, b.draw(3, 7, 1, 300));
+    }
+
+    /// Three one-step successes in a ring of 3, priorities `p`.
+    fn with_priorities(p: &[f32]) -> SilBuffer {
+        let mut b = SilBuffer::default();
+        b.observe(
+            &obs_rows(&[1, 2, 3]),
+            &[0, 1, 2],
+            &[1.0, 1.0, 1.0],
+            &[true, true, true],
+            1,
+            0.99,
+            3,
+        );
+        b.priority = p.to_vec();
+        b
+    }
+
+    #[test]
+    fn prioritised_draws_follow_priority_to_the_alpha_with_their_weights() {
+        // α ½: p^α = 1, 2, 0 (a priority of 0 is never drawn), so P = ⅓, ⅔, 0.
+        let b = with_priorities(&[1.0, 4.0, 0.0]);
+        let n = 30_000;
+        let (d, w) = b.draw_prioritized(5, 9, 0, n, 0.5, 1.0);
+        let share = |slot| d.iter().filter(|&&i| i == slot).count() as f64 / n as f64;
+        assert!((share(0) - 1.0 / 3.0).abs() < 0.015, "{}", share(0));
+        assert!((share(1) - 2.0 / 3.0).abs() < 0.015, "{}", share(1));
+        assert_eq!(share(2), 0.0);
+        // β 1: (3·P)^−1 = 1 and ½ over the largest, the least likely slot's (here slot 2, P 0,
+        // weight ∞), so every drawn weight is 0 ...
+        assert!(w.iter().all(|&x| x == 0.0), "{:?}", &w[..4]);
+        // ... and without slot 2's zero: (2·⅓)^−1 = 1.5, (2·⅔)^−1 = 0.75, over 1.5.
+        let mut b2 = with_priorities(&[1.0, 4.0, 0.0]);
+        b2.priority.truncate(2);
+        b2.returns.truncate(2);
+        let (d, w) = b2.draw_prioritized(5, 9, 0, 200, 0.5, 1.0);
+        for (i, x) in d.iter().zip(&w) {
+            let want = if *i == 0 { 1.0 } else { 0.5 };
+            assert!((x - want).abs() < 1e-6, "slot {i}: weight {x}");
+        }
+        assert_eq!(d, b2.draw_prioritized(5, 9, 0, 200, 0.5, 1.0).0);
+    }
+
+    #[test]
+    fn drawn_gaps_become_priorities_and_new_slots_get_the_largest() {
+        let mut b = with_priorities(&[1.0, 1.0, 1.0]);
+        b.set_priorities(&[0, 2, 2], &[3.0, 0.5, -1.0]);
+        assert_eq!(b.priority, vec![3.0 + PRIORITY_EPS, 1.0, PRIORITY_EPS]);
+        // One more success overwrites the oldest slot (0) with the largest priority so far.
+        b.observe(&obs_rows(&[4]), &[3], &[1.0], &[true], 1, 0.99, 3);
+        assert_eq!(b.priority[0], 3.0 + PRIORITY_EPS);
+        let flat = b.priorities_flat();
+        let mut c = with_priorities(&[1.0, 1.0, 1.0]);
+        c.restore_priorities(&flat, "t").unwrap();
+        assert_eq!(
+            (c.priority.clone(), c.max_priority),
+            (b.priority.clone(), b.max_priority)
+        );
+        let err = c.restore_priorities(&flat[1..], "ck.bin").unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("ck.bin: self-imitation priorities: 3 values for 3 slots"),
+            "{err}"
+        );
+        let err = c
+            .restore_priorities(&[1.0, 1.0, -2.0, 1.0], "ck.bin")
+            .unwrap_err();
+        assert!(err.to_string().contains("a priority of -2"), "{err}");
     }
 }

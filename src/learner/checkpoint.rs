@@ -4,7 +4,8 @@
 //! intrinsic-reward normaliser (`norm/ret`, `norm/mean`, `norm/var`; its count is in the
 //! header) and, with the episodic bonus, its memories (`episodic/len`, `episodic/mem`,
 //! `episodic/head`), and with self-imitation its buffer and episodes in progress (`sil/head`,
-//! `sil/ring`, `sil/open`; observation words as their bit patterns).
+//! `sil/ring`, `sil/open`; observation words as their bit patterns; `sil/priority`, the slots'
+//! draw priorities, absent from older checkpoints).
 
 use std::io::{Read, Write};
 use std::path::Path;
@@ -120,6 +121,8 @@ fn find_entries<'a, const K: usize>(
 
 const EPISODIC: [&str; 3] = ["episodic/len", "episodic/mem", "episodic/head"];
 const SIL: [&str; 3] = ["sil/head", "sil/ring", "sil/open"];
+/// Saved beside [`SIL`]; a checkpoint without it (older) gives every slot the priority of a new one.
+const SIL_PRIORITY: &str = "sil/priority";
 
 fn episodic_params(l: &Learner) -> Vec<NamedParam> {
     if l.episodic.mem.is_empty() {
@@ -250,12 +253,20 @@ fn sil_params(l: &Learner) -> Vec<NamedParam> {
         return Vec::new();
     }
     let (head, ring, open) = l.sil.to_flat();
-    flat_entries([(SIL[0], head), (SIL[1], ring), (SIL[2], open)])
+    flat_entries([
+        (SIL[0], head),
+        (SIL[1], ring),
+        (SIL[2], open),
+        (SIL_PRIORITY, l.sil.priorities_flat()),
+    ])
 }
 
 fn restore_sil(l: &mut Learner, tensors: &[NamedParam], what: &str) -> Result<()> {
     if let Some([head, ring, open]) = find_entries(tensors, SIL) {
         l.sil = crate::algo::sil::SilBuffer::from_flat(head, ring, open, what)?;
+        if let Some([p]) = find_entries(tensors, [SIL_PRIORITY]) {
+            l.sil.restore_priorities(p, what)?;
+        }
     }
     Ok(())
 }

@@ -28,12 +28,34 @@ fn sil_loss_counts_only_rows_whose_return_beats_their_value() {
     let returns = Tensor::<1>::from_data(TensorData::new(vec![0.7f32, 0.5], [2]), &dev);
     let actions =
         Tensor::<1, Int>::from_data(TensorData::new(vec![1i32, 0], [2]), (&dev, DType::I32));
-    let s = sil_sums(logits, values, actions, returns);
+    let s = sil_sums(logits, values, actions, returns, None);
     // Row 0: gap 0.5, action 1 (p ¾); row 1: return below its value, nothing.
     let expect_policy = -(0.75f32.ln()) * 0.5;
     assert!((one(s.policy) - expect_policy).abs() < 1e-6);
     assert!((one(s.value) - 0.5 * 0.25).abs() < 1e-6);
     assert_eq!(one(s.positive), 1.0);
+}
+
+#[test]
+fn sil_loss_weights_each_row_by_its_importance_weight() {
+    let dev = flex();
+    let logits = Tensor::<2>::from_data(
+        TensorData::new(vec![0.0f32, 3f32.ln(), 0.0, 3f32.ln()], [2, 2]),
+        &dev,
+    );
+    let values = Tensor::<1>::from_data(TensorData::new(vec![0.2f32, 0.1], [2]), &dev);
+    let returns = Tensor::<1>::from_data(TensorData::new(vec![0.7f32, 0.5], [2]), &dev);
+    let actions =
+        Tensor::<1, Int>::from_data(TensorData::new(vec![1i32, 0], [2]), (&dev, DType::I32));
+    let w = Tensor::<1>::from_data(TensorData::new(vec![0.5f32, 2.0], [2]), &dev);
+    let s = sil_sums(logits, values, actions, returns, Some(w));
+    // Gaps 0.5 (action 1, p ¾) and 0.4 (action 0, p ¼), weighted ½ and 2.
+    let expect_policy = -(0.75f32.ln()) * 0.5 * 0.5 - (0.25f32.ln()) * 0.4 * 2.0;
+    assert!((one(s.policy) - expect_policy).abs() < 1e-5);
+    assert!((one(s.value) - 0.5 * (0.25 * 0.5 + 0.16 * 2.0)).abs() < 1e-6);
+    assert_eq!(one(s.positive), 2.0);
+    let gap = s.gap.into_data().try_into_vec_as::<f32>().unwrap();
+    assert!((gap[0] - 0.5).abs() < 1e-6 && (gap[1] - 0.4).abs() < 1e-6);
 }
 
 fn sil_cfg() -> LearnerConfig {
@@ -69,11 +91,23 @@ fn rollout(l: &Learner, k: u32) -> gpucur::learner::Rollout {
 
 #[test]
 fn sil_learner_buffers_successes_and_resumes_exactly() {
+    resumes_exactly(0.0);
+}
+
+/// With prioritised draws the priorities the draws set travel in the checkpoint too.
+#[test]
+fn prioritised_sil_resumes_exactly() {
+    resumes_exactly(0.6);
+}
+
+fn resumes_exactly(alpha: f32) {
     let dev = flex();
-    let dir = std::env::temp_dir().join(format!("gpucur-sil-ckpt-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("gpucur-sil-ckpt-{}-{alpha}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("learner.ckpt");
-    let mut a = Learner::new(sil_cfg(), 4, dev.clone(), 3).unwrap();
+    let mut cfg = sil_cfg();
+    cfg.sil_alpha = alpha;
+    let mut a = Learner::new(cfg, 4, dev.clone(), 3).unwrap();
     let (r0, r1, r2) = (rollout(&a, 0), rollout(&a, 1), rollout(&a, 2));
     let s0 = a.update(&r0).unwrap();
     // Env 0's steps 0 and 1, with returns γ and 1 (γ = 0.99).
@@ -84,6 +118,11 @@ fn sil_learner_buffers_successes_and_resumes_exactly() {
     // Env 0's step 2 of rollout 0 and steps 0-2 of rollout 1 make its second episode.
     assert_eq!(a.sil_buffer().len(), 6);
     assert_eq!(a.sil_buffer().episodes(), 2);
+    if alpha > 0.0 {
+        // The draws have set priorities, so the checkpoint has something to carry.
+        let p = a.sil_buffer().priorities_flat();
+        assert!(p[1..].iter().any(|&x| x != 1.0), "{p:?}");
+    }
     a.save(&path).unwrap();
     let mut b = Learner::load(&path, dev.clone()).unwrap();
     assert_eq!(b.sil_buffer(), a.sil_buffer());
@@ -116,4 +155,8 @@ fn sil_needs_a_feed_forward_policy() {
         err.contains("sil_gamma must be in [0, 1], got 1.5"),
         "{err}"
     );
+    let mut cfg = sil_cfg();
+    cfg.sil_alpha = -0.6;
+    let err = cfg.validate().unwrap_err().to_string();
+    assert!(err.contains("sil_alpha must be >= 0, got -0.6"), "{err}");
 }
