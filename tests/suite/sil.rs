@@ -3,7 +3,7 @@
 //! checkpoint.
 
 use burn::tensor::{DType, Int, Tensor, TensorData};
-use gpucur::algo::losses::sil_sums;
+use gpucur::algo::losses::{SilSums, sil_sums};
 use gpucur::algo::{Curiosity, LearnerConfig, Preset};
 use gpucur::env::EnvKind;
 use gpucur::learner::Learner;
@@ -16,19 +16,23 @@ fn one(t: Tensor<1>) -> f32 {
     t.into_data().try_into_vec_as::<f32>().unwrap()[0]
 }
 
-#[test]
-fn sil_loss_counts_only_rows_whose_return_beats_their_value() {
+/// The sums for two rows with logits [0, ln 3] (log-softmax [ln ¼, ln ¾]), actions 1 and 0,
+/// and the given values, returns and importance weights.
+fn two_rows(values: [f32; 2], returns: [f32; 2], weights: Option<[f32; 2]>) -> SilSums {
     let dev = flex();
-    // Two rows, two actions: log-softmax of [0, ln 3] is [ln ¼, ln ¾].
     let logits = Tensor::<2>::from_data(
         TensorData::new(vec![0.0f32, 3f32.ln(), 0.0, 3f32.ln()], [2, 2]),
         &dev,
     );
-    let values = Tensor::<1>::from_data(TensorData::new(vec![0.2f32, 0.9], [2]), &dev);
-    let returns = Tensor::<1>::from_data(TensorData::new(vec![0.7f32, 0.5], [2]), &dev);
+    let row = |v: [f32; 2]| Tensor::<1>::from_data(TensorData::new(v.to_vec(), [2]), &dev);
     let actions =
         Tensor::<1, Int>::from_data(TensorData::new(vec![1i32, 0], [2]), (&dev, DType::I32));
-    let s = sil_sums(logits, values, actions, returns, None);
+    sil_sums(logits, row(values), actions, row(returns), weights.map(row))
+}
+
+#[test]
+fn sil_loss_counts_only_rows_whose_return_beats_their_value() {
+    let s = two_rows([0.2, 0.9], [0.7, 0.5], None);
     // Row 0: gap 0.5, action 1 (p ¾); row 1: return below its value, nothing.
     let expect_policy = -(0.75f32.ln()) * 0.5;
     assert!((one(s.policy) - expect_policy).abs() < 1e-6);
@@ -38,17 +42,7 @@ fn sil_loss_counts_only_rows_whose_return_beats_their_value() {
 
 #[test]
 fn sil_loss_weights_each_row_by_its_importance_weight() {
-    let dev = flex();
-    let logits = Tensor::<2>::from_data(
-        TensorData::new(vec![0.0f32, 3f32.ln(), 0.0, 3f32.ln()], [2, 2]),
-        &dev,
-    );
-    let values = Tensor::<1>::from_data(TensorData::new(vec![0.2f32, 0.1], [2]), &dev);
-    let returns = Tensor::<1>::from_data(TensorData::new(vec![0.7f32, 0.5], [2]), &dev);
-    let actions =
-        Tensor::<1, Int>::from_data(TensorData::new(vec![1i32, 0], [2]), (&dev, DType::I32));
-    let w = Tensor::<1>::from_data(TensorData::new(vec![0.5f32, 2.0], [2]), &dev);
-    let s = sil_sums(logits, values, actions, returns, Some(w));
+    let s = two_rows([0.2, 0.1], [0.7, 0.5], Some([0.5, 2.0]));
     // Gaps 0.5 (action 1, p ¾) and 0.4 (action 0, p ¼), weighted ½ and 2.
     let expect_policy = -(0.75f32.ln()) * 0.5 * 0.5 - (0.25f32.ln()) * 0.4 * 2.0;
     assert!((one(s.policy) - expect_policy).abs() < 1e-5);
