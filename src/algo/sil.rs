@@ -259,8 +259,13 @@ impl SilBuffer {
                 self.len() + 1
             )));
         }
-        if let Some(x) = flat.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
-            return Err(bad(format!("a priority of {x}")));
+        // A slot's priority is never 0 (draws add PRIORITY_EPS): one at 0 would make every
+        // importance weight 0.
+        if let Some(x) = flat[1..].iter().find(|x| !(x.is_finite() && **x > 0.0)) {
+            return Err(bad(format!("a priority of {x} (must be > 0)")));
+        }
+        if !(flat[0].is_finite() && flat[0] >= 0.0) {
+            return Err(bad(format!("a largest priority of {}", flat[0])));
         }
         self.max_priority = flat[0];
         self.priority = flat[1..].to_vec();
