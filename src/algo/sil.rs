@@ -683,5 +683,12 @@ mod tests {
             .restore_priorities(&[1.0, 1.0, -2.0, 1.0], "ck.bin")
             .unwrap_err();
         assert!(err.to_string().contains("a priority of -2"), "{err}");
+        let err = c
+            .restore_priorities(&[1.0, 1.0, 0.0, 1.0], "ck.bin")
+            .unwrap_err();
+        assert!(
+            err.to_string().contains("a priority of 0 (must be > 0)"),
+            "{err}"
+        );
     }
 }
