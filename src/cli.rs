@@ -111,8 +111,8 @@ pub struct BenchLearnArgs {
     /// Curiosity: icm, pixels, rnd, none, noise-uniform, noise-gaussian, noise-laplace.
     #[arg(long, value_enum, default_value_t = gpucur::algo::Curiosity::Icm)]
     pub curiosity: gpucur::algo::Curiosity,
-    /// Hyper-parameter preset: reference, paper, fast or explore (fast and explore time PPO's
-    /// update).
+    /// Hyper-parameter preset: reference, paper, fast, explore or explore-sil (the last three
+    /// time PPO's update; explore-sil adds its self-imitation steps).
     #[arg(long, value_enum, default_value_t = gpucur::algo::Preset::Reference)]
     pub preset: gpucur::algo::Preset,
     /// Comma-separated env counts N, e.g. 16,64,256.
@@ -237,8 +237,10 @@ pub struct RenderArgs {
 pub struct LearnerArgs {
     /// Settings to start from: fast (PPO, normalised non-episodic curiosity, feed-forward
     /// policy), explore (fast for sparse rewards: the ICM trains 32× more often, γ 0.999,
-    /// intrinsic weight 0.03), reference (the reference code's A3C) or paper (the paper's
-    /// text) [the recommended one: explore for maze sparse and very-sparse, fast otherwise].
+    /// intrinsic weight 0.03), explore-sil (explore with self-imitation: --sil-coef 1
+    /// --sil-gamma 0.99 --sil-alpha 0.6), reference (the reference code's A3C) or paper (the
+    /// paper's text) [the recommended one: explore-sil for maze sparse and very-sparse, fast
+    /// otherwise].
     #[arg(long, value_enum)]
     pub preset: Option<gpucur::algo::Preset>,
     /// Intrinsic reward: icm, pixels, rnd, none, noise-uniform, noise-gaussian, noise-laplace.

@@ -141,6 +141,13 @@ pub enum Preset {
     /// that solved maze sparse at 64 envs in two seeds of three (docs/results.md); its update
     /// costs about twice `fast`'s.
     Explore,
+    /// `explore` with self-imitation of the policy's own good returns: `sil_coef` 1, returns
+    /// discounted by `sil_gamma` 0.99, draws prioritised by `(R − V)₊^0.6` (`sil_alpha`). The
+    /// recipe that solved maze sparse within 90 minutes alone in two seeds of three where
+    /// `explore` had solved one (twenty-fifth sitting), and very sparse in three of three
+    /// (twenty-sixth; docs/results.md). Feed-forward only, like every self-imitation run.
+    #[serde(rename = "explore-sil")]
+    ExploreSil,
 }
 
 impl Preset {
@@ -149,18 +156,19 @@ impl Preset {
     pub fn rollout(self) -> usize {
         match self {
             Preset::Reference | Preset::Paper => 20,
-            Preset::Fast | Preset::Explore => 128,
+            Preset::Fast | Preset::Explore | Preset::ExploreSil => 128,
         }
     }
 
-    /// The preset `gpucur train` uses when `--preset` is not given: `explore` on the maze's
+    /// The preset `gpucur train` uses when `--preset` is not given: `explore-sil` on the maze's
     /// `sparse` and `very-sparse` tasks, `fast` on everything else. Each is the one measured to
     /// solve its task on the CPU (docs/results.md): `fast` solved dense in 3 of 3 seeds within
-    /// 30 minutes but collapses on sparse; `explore` solved sparse and very sparse but collapsed
-    /// on dense (seed 0: 0.035 after 30 minutes).
+    /// 30 minutes but collapses on sparse; `explore` collapsed on dense (seed 0: 0.035 after 30
+    /// minutes) and solved sparse within 90 minutes alone in 1 seed of 3, `explore-sil` in 2 of
+    /// 3, and very sparse as well.
     pub fn recommended(env: &EnvConfig) -> Preset {
         match (env.kind, env.task.as_str()) {
-            (EnvKind::Maze, "sparse" | "very-sparse") => Preset::Explore,
+            (EnvKind::Maze, "sparse" | "very-sparse") => Preset::ExploreSil,
             _ => Preset::Fast,
         }
     }
@@ -173,6 +181,7 @@ impl std::fmt::Display for Preset {
             Preset::Paper => "paper",
             Preset::Fast => "fast",
             Preset::Explore => "explore",
+            Preset::ExploreSil => "explore-sil",
         })
     }
 }
@@ -362,7 +371,7 @@ impl LearnerConfig {
         let (lr, policy_weight, icm_scale) = match preset {
             Preset::Reference => (1e-4, 1.0, 10.0),
             Preset::Paper => (1e-3, 0.1, 1.0),
-            Preset::Fast | Preset::Explore => (3e-4, 1.0, 1.0),
+            Preset::Fast | Preset::Explore | Preset::ExploreSil => (3e-4, 1.0, 1.0),
         };
         let base = LearnerConfig {
             policy: PolicyKind::Lstm,
@@ -438,21 +447,34 @@ impl LearnerConfig {
             gae_lambda: 0.95,
             ..base.clone()
         };
+        // Maze sparse, 64 envs, seed 0 of the seventh sitting: with the ICM on the policy's
+        // 8 minibatches (one Adam step per 1,024 transitions) its error tracked the policy's
+        // own turning and the policy stayed in the spawn room; 256 steps per rollout kept it
+        // exploring. γ 0.999 keeps the goal's +2 worth following from several hundred steps
+        // away, and with the intrinsic weight at 0.1 the policy left the goal again once
+        // found (docs/results.md, seventh and eighth sittings).
+        let explore = LearnerConfig {
+            icm_minibatches: 64,
+            icm_epochs: 4,
+            gamma: 0.999,
+            int_coef: 0.03,
+            ..fast.clone()
+        };
         match preset {
             Preset::Reference | Preset::Paper => base,
             Preset::Fast => fast,
-            // Maze sparse, 64 envs, seed 0 of the seventh sitting: with the ICM on the policy's
-            // 8 minibatches (one Adam step per 1,024 transitions) its error tracked the policy's
-            // own turning and the policy stayed in the spawn room; 256 steps per rollout kept it
-            // exploring. γ 0.999 keeps the goal's +2 worth following from several hundred steps
-            // away, and with the intrinsic weight at 0.1 the policy left the goal again once
-            // found (docs/results.md, seventh and eighth sittings).
-            Preset::Explore => LearnerConfig {
-                icm_minibatches: 64,
-                icm_epochs: 4,
-                gamma: 0.999,
-                int_coef: 0.03,
-                ..fast
+            Preset::Explore => explore,
+            // Maze sparse, 64 envs, alone for up to 90 minutes (twenty-second to twenty-fifth
+            // sittings): with uniform draws from the buffer one seed of three solved; drawn in
+            // proportion to (R − V)₊^0.6 two did. Its returns are discounted by 0.99: at the
+            // run's 0.999 nearly every step of a long wandering success had R > V, and the
+            // policy was pulled towards the random walk that found the goal (seed 0, entropy
+            // up from 0.90 to 1.14, no climb in 33 minutes).
+            Preset::ExploreSil => LearnerConfig {
+                sil_coef: 1.0,
+                sil_gamma: Some(0.99),
+                sil_alpha: 0.6,
+                ..explore
             },
         }
     }
@@ -469,7 +491,7 @@ impl LearnerConfig {
                 Preset::Reference => 40.0,
                 Preset::Paper => 4.0,
                 // PPO: the ICM-pixels model has its own Adam, so only the clip sees the scale.
-                Preset::Fast | Preset::Explore => 1.0,
+                Preset::Fast | Preset::Explore | Preset::ExploreSil => 1.0,
             };
         }
         cfg
@@ -652,7 +674,8 @@ impl LearnerConfig {
             if self.policy != PolicyKind::Ff {
                 return bad(format!(
                     "sil_coef {} needs policy ff (self-imitation replays single transitions, \
-                     without the LSTM state they were taken in), got policy {}",
+                     without the LSTM state they were taken in), got policy {}; use --policy ff, \
+                     or a preset without self-imitation (--preset explore)",
                     self.sil_coef, self.policy
                 ));
             }
@@ -776,6 +799,7 @@ mod tests {
             Preset::Paper,
             Preset::Fast,
             Preset::Explore,
+            Preset::ExploreSil,
         ] {
             for e in [EnvKind::Maze, EnvKind::Platformer] {
                 for c in [
@@ -793,7 +817,7 @@ mod tests {
     }
 
     #[test]
-    fn recommended_preset_is_explore_on_sparse_maze_tasks_only() {
+    fn recommended_preset_is_explore_sil_on_sparse_maze_tasks_only() {
         let env = |kind, task: &str| EnvConfig {
             kind,
             task: task.into(),
@@ -810,7 +834,12 @@ mod tests {
         .collect();
         assert_eq!(
             got,
-            vec![Preset::Fast, Preset::Explore, Preset::Explore, Preset::Fast]
+            vec![
+                Preset::Fast,
+                Preset::ExploreSil,
+                Preset::ExploreSil,
+                Preset::Fast
+            ]
         );
     }
 
@@ -838,5 +867,27 @@ mod tests {
             assert_eq!(x, want);
         }
         assert_eq!(Preset::Explore.rollout(), Preset::Fast.rollout());
+    }
+
+    #[test]
+    fn explore_sil_is_explore_with_three_fields_changed() {
+        for e in [EnvKind::Maze, EnvKind::Platformer] {
+            let x = LearnerConfig::preset(Preset::ExploreSil, e);
+            let want = LearnerConfig {
+                sil_coef: 1.0,
+                sil_gamma: Some(0.99),
+                sil_alpha: 0.6,
+                ..LearnerConfig::preset(Preset::Explore, e)
+            };
+            assert_eq!(x, want);
+        }
+        assert_eq!(Preset::ExploreSil.rollout(), Preset::Fast.rollout());
+        assert_eq!(Preset::ExploreSil.to_string(), "explore-sil");
+        let json = serde_json::to_string(&Preset::ExploreSil).unwrap();
+        assert_eq!(json, "\"explore-sil\"");
+        assert_eq!(
+            serde_json::from_str::<Preset>(&json).unwrap(),
+            Preset::ExploreSil
+        );
     }
 }

@@ -1,7 +1,7 @@
 //! The paper's experiments: arms, budgets, and what the paper reports for each arm.
 //!
 //! Every arm is a list of `gpucur train` flags on top of the default recipe (the preset
-//! `gpucur train` picks for the task: `explore` on maze sparse and very sparse, else `fast`);
+//! `gpucur train` picks for the task: `explore-sil` on maze sparse and very sparse, else `fast`);
 //! the flags the user passes after `--` go to every arm. Budgets are the paper's x-axes
 //! (Fig. 5, 6, 9) or training lengths (Table 1) where the paper gives them; where it does not
 //! (Fig. 8, the pre-training of Fig. 9) the budget is ours and says so in `about`.

@@ -508,13 +508,14 @@ fn saved_preset(dir: &std::path::Path) -> String {
         .to_string()
 }
 
-/// `gpucur train` without `--preset` picks `explore` on maze sparse and very sparse; an explicit
-/// `--preset` wins.
+/// `gpucur train` without `--preset` picks `explore-sil` on maze sparse and very sparse; an
+/// explicit `--preset` wins.
 #[test]
 fn cli_default_preset_follows_the_task() {
     for (task, preset, want) in [
-        ("sparse", None, "explore"),
-        ("very-sparse", None, "explore"),
+        ("sparse", None, "explore-sil"),
+        ("very-sparse", None, "explore-sil"),
+        ("sparse", Some("explore"), "explore"),
         ("sparse", Some("fast"), "fast"),
     ] {
         let dir = tmp(&format!("cli-preset-{task}-{want}"));
